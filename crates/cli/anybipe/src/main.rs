@@ -1,0 +1,40 @@
+//! The `anybipe` command line.
+mod simulate;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// anybipe: train and deploy bipedal locomotion policies with LLM-written rewards, on a plain CPU.
+#[derive(Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a task's robot under its PD stand controller (zero actions: hold the default pose),
+    /// with the task's random pushes and domain randomisation, and print what happened.
+    Sim(simulate::SimArgs),
+    /// Print the state catalog's variable reference table (Markdown): what a reward may read.
+    Catalog,
+    /// Load a task file and its robot, build the environment and print its resolved layout.
+    Check {
+        /// Task file (TOML).
+        task: PathBuf,
+    },
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Sim(args) => simulate::run(args),
+        Command::Catalog => {
+            print!("{}", anybipe_state::reference_table());
+            Ok(())
+        }
+        Command::Check { task } => simulate::check(&task),
+    }
+}

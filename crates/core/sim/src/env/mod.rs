@@ -1,0 +1,281 @@
+//! The batched locomotion environment: one `MjData` per env over shared models, stepped in parallel
+//! with rayon, with legged_gym's semantics (PD every physics step, commands, observations,
+//! terminations, resets, domain randomisation, terrain curriculum).
+mod obs;
+mod slot;
+mod stats;
+
+pub use obs::ObsLayout;
+pub use stats::{EpisodeStats, Termination};
+
+use crate::config::{RobotConfig, TaskConfig};
+use crate::error::{Result, SimError};
+use crate::model::RobotModel;
+use crate::reward::RewardFn;
+use crate::rng::Rng;
+use crate::terrain::Terrain;
+use anybipe_state::State;
+use mujoco_rs::prelude::*;
+use rayon::prelude::*;
+use slot::Slot;
+use std::path::Path;
+use std::sync::Arc;
+
+/// One randomised copy of the model, with what was drawn for it.
+#[derive(Debug, Clone)]
+pub struct ModelVariant {
+    pub model: Arc<MjModel>,
+    pub friction: f64,
+    pub added_mass: f64,
+    pub com_offset: [f64; 3],
+    pub total_mass: f64,
+}
+
+/// Read-only data every env reads while stepping.
+pub(crate) struct Shared {
+    pub task: TaskConfig,
+    pub robot: RobotModel,
+    pub terrain: Terrain,
+    pub variants: Vec<ModelVariant>,
+    pub layout: ObsLayout,
+    pub reward: Option<Arc<dyn RewardFn>>,
+    pub term_names: Vec<String>,
+}
+
+/// What one call of [`LocomotionEnv::step`] produced, borrowed from the env's buffers.
+pub struct StepOutput<'a> {
+    /// Policy observations, `num_envs x num_obs`, row-major.
+    pub obs: &'a [f32],
+    /// Critic observations, `num_envs x num_privileged`.
+    pub privileged_obs: &'a [f32],
+    /// Reward of this step per env (sum of terms times dt).
+    pub rewards: &'a [f32],
+    /// Whether each env's episode ended in this step (it has been reset already).
+    pub dones: &'a [bool],
+    /// Whether the ending was a time-out rather than a failure.
+    pub time_outs: &'a [bool],
+    /// Statistics of the episodes that ended in this step.
+    pub finished: &'a [EpisodeStats],
+}
+
+/// A batch of locomotion environments.
+pub struct LocomotionEnv {
+    shared: Shared,
+    slots: Vec<Slot>,
+    pool: rayon::ThreadPool,
+    obs: Vec<f32>,
+    privileged: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<bool>,
+    time_outs: Vec<bool>,
+    finished: Vec<EpisodeStats>,
+}
+
+impl LocomotionEnv {
+    /// Loads a task file (and its robot) and builds the environment.
+    pub fn from_task_file(path: &Path) -> Result<Self> {
+        let (task, robot) = TaskConfig::load(path)?;
+        Self::new(task, robot)
+    }
+
+    /// Builds the environment of a parsed task.
+    pub fn new(task: TaskConfig, robot: RobotConfig) -> Result<Self> {
+        let terrain = Terrain::new(&task.terrain);
+        let robot = RobotModel::build(&task, &robot, &terrain)?;
+        if robot.num_dof() > 64 {
+            return Err(SimError::invalid(&robot.robot.path, "joints", "at most 64 actuated joints are supported"));
+        }
+        let variants = make_variants(&task, &robot)?;
+        let layout = ObsLayout::new(&task, &robot);
+        let threads = if task.env.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { task.env.threads };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| SimError::invalid(&task.path, "env.threads", e.to_string()))?;
+        let n = task.env.num_envs;
+        let shared = Shared { task, robot, terrain, variants, layout, reward: None, term_names: Vec::new() };
+        let mut env = Self {
+            slots: Vec::new(),
+            pool,
+            obs: vec![0.0; n * shared.layout.num_obs()],
+            privileged: vec![0.0; n * shared.layout.num_privileged()],
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            time_outs: vec![false; n],
+            finished: Vec::new(),
+            shared,
+        };
+        env.rebuild_slots();
+        Ok(env)
+    }
+
+    /// Creates every env anew (levels spread as legged_gym does: columns evenly, levels below max_init_level).
+    fn rebuild_slots(&mut self) {
+        let shared = &self.shared;
+        let n = shared.task.env.num_envs;
+        let terrain = &shared.terrain;
+        let max_init = shared.task.terrain.max_init_level.min(terrain.num_levels.saturating_sub(1));
+        let mut rng = Rng::new(shared.task.env.seed, 0);
+        let placements: Vec<(usize, usize)> = (0..n)
+            .map(|i| {
+                let col = i * terrain.num_cols / n.max(1);
+                let level = if terrain.is_grid() { rng.below(max_init + 1) } else { 0 };
+                (level, col)
+            })
+            .collect();
+        let slots = self.pool.install(|| {
+            placements.par_iter().enumerate().map(|(i, &(level, col))| Slot::new(i, shared, level, col)).collect::<Vec<_>>()
+        });
+        self.slots = slots;
+        self.gather();
+        self.finished.clear();
+    }
+
+    /// Installs the reward whose terms are summed into the step reward (none: rewards are zero).
+    /// All envs are reset so that episode sums start clean.
+    pub fn set_reward(&mut self, reward: Option<Arc<dyn RewardFn>>) {
+        self.shared.term_names = reward.as_ref().map(|r| r.term_names()).unwrap_or_default();
+        self.shared.reward = reward;
+        self.rebuild_slots();
+    }
+
+    /// Advances every env by one policy step; `actions` is `num_envs x num_actions`, row-major.
+    pub fn step(&mut self, actions: &[f32]) -> StepOutput<'_> {
+        let na = self.num_actions();
+        assert_eq!(actions.len(), self.num_envs() * na, "actions must be num_envs x num_actions");
+        let shared = &self.shared;
+        self.pool.install(|| {
+            self.slots.par_iter_mut().zip(actions.par_chunks(na)).for_each(|(slot, a)| slot.step(shared, a));
+        });
+        self.gather();
+        self.output()
+    }
+
+    /// The current observations without stepping (after construction or a step).
+    pub fn output(&self) -> StepOutput<'_> {
+        StepOutput {
+            obs: &self.obs,
+            privileged_obs: &self.privileged,
+            rewards: &self.rewards,
+            dones: &self.dones,
+            time_outs: &self.time_outs,
+            finished: &self.finished,
+        }
+    }
+
+    fn gather(&mut self) {
+        let no = self.shared.layout.num_obs();
+        let np = self.shared.layout.num_privileged();
+        self.finished.clear();
+        for (i, s) in self.slots.iter_mut().enumerate() {
+            self.obs[i * no..(i + 1) * no].copy_from_slice(&s.obs);
+            self.privileged[i * np..(i + 1) * np].copy_from_slice(&s.privileged);
+            self.rewards[i] = s.reward;
+            self.dones[i] = s.done;
+            self.time_outs[i] = s.time_out;
+            if let Some(f) = s.finished.take() {
+                self.finished.push(f);
+            }
+        }
+    }
+
+    /// Number of envs.
+    pub fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Actions per env (actuated joints).
+    pub fn num_actions(&self) -> usize {
+        self.shared.robot.num_dof()
+    }
+
+    /// Observation layout (sizes and names).
+    pub fn layout(&self) -> &ObsLayout {
+        &self.shared.layout
+    }
+
+    /// The state catalog of env `i` after the last step.
+    pub fn state(&self, i: usize) -> &State {
+        &self.slots[i].state
+    }
+
+    /// Terrain level of env `i`.
+    pub fn terrain_level(&self, i: usize) -> usize {
+        self.slots[i].level
+    }
+
+    /// Mean terrain level over envs (legged_gym `Episode/terrain_level`).
+    pub fn mean_terrain_level(&self) -> f64 {
+        self.slots.iter().map(|s| s.level as f64).sum::<f64>() / self.slots.len().max(1) as f64
+    }
+
+    /// Names of the installed reward terms.
+    pub fn term_names(&self) -> &[String] {
+        &self.shared.term_names
+    }
+
+    /// The task.
+    pub fn task(&self) -> &TaskConfig {
+        &self.shared.task
+    }
+
+    /// The resolved robot model.
+    pub fn robot(&self) -> &RobotModel {
+        &self.shared.robot
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Terrain {
+        &self.shared.terrain
+    }
+
+    /// The randomised model copies.
+    pub fn variants(&self) -> &[ModelVariant] {
+        &self.shared.variants
+    }
+
+    /// Worker threads used for stepping.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+}
+
+/// Draws the randomised model copies: friction of robot and ground, added base mass, base COM offset.
+fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVariant>> {
+    let dr = &task.domain_rand;
+    let randomised = dr.friction.enabled || dr.added_mass.enabled || dr.com_offset.enabled;
+    let count = if randomised { dr.model_variants } else { 1 };
+    let mut rng = Rng::new(task.env.seed, 0xd0_4a11);
+    let mut out = Vec::with_capacity(count);
+    for _ in 0..count {
+        let mut m = (*robot.model).clone();
+        let draw = |r: &mut Rng, x: &crate::config::Randomize, off: f64| if x.enabled { r.uniform(x.range[0] as f32, x.range[1] as f32) as f64 } else { off };
+        let friction = draw(&mut rng, &dr.friction, task.terrain.friction);
+        let added_mass = draw(&mut rng, &dr.added_mass, 0.0);
+        let com_offset = [draw(&mut rng, &dr.com_offset, 0.0), draw(&mut rng, &dr.com_offset, 0.0), draw(&mut rng, &dr.com_offset, 0.0)];
+        if dr.friction.enabled {
+            let fr = m.geom_friction_mut();
+            for &g in robot.robot_geoms.iter().chain(std::iter::once(&robot.ground_geom)) {
+                fr[g][0] = friction;
+            }
+        }
+        let base = robot.base_body;
+        let mass = m.body_mass()[base];
+        if added_mass != 0.0 {
+            let new_mass = (mass + added_mass).max(0.1 * mass);
+            let ratio = new_mass / mass;
+            m.body_mass_mut()[base] = new_mass;
+            m.body_inertia_mut()[base].iter_mut().for_each(|x| *x *= ratio);
+        }
+        for k in 0..3 {
+            m.body_ipos_mut()[base][k] += com_offset[k];
+        }
+        {
+            let mut d = MjData::new(&mut m);
+            d.set_const();
+        }
+        let total_mass = robot.total_mass + (m.body_mass()[base] - mass);
+        out.push(ModelVariant { model: Arc::new(m), friction, added_mass, com_offset, total_mass });
+    }
+    Ok(out)
+}

@@ -1,0 +1,20 @@
+//! Simulation and robots: robot and task files, MuJoCo model building (MJCF or URDF), terrains, and
+//! the parallel locomotion environment that Module 2 trains in and Module 3 evaluates in.
+pub mod config;
+pub mod env;
+pub mod error;
+pub mod math;
+pub mod model;
+pub mod reward;
+pub mod rng;
+pub mod terrain;
+
+pub use config::{RobotConfig, TaskConfig};
+pub use env::{EpisodeStats, LocomotionEnv, ObsLayout, StepOutput, Termination};
+pub use error::{Result, SimError};
+pub use model::RobotModel;
+pub use reward::RewardFn;
+pub use terrain::Terrain;
+
+/// Re-export of the state catalog, so users of the env need one import.
+pub use anybipe_state::State;

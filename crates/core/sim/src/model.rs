@@ -1,0 +1,237 @@
+//! Builds the MuJoCo model of a task: the robot (MJCF or URDF) plus floating base, torque motors,
+//! locked joints and the terrain, all through MuJoCo's model editing, and resolves every name in the
+//! robot file to an index.
+use crate::config::{RobotConfig, TaskConfig, TerrainKind};
+use crate::error::{Result, SimError};
+use crate::terrain::Terrain;
+use mujoco_rs::prelude::*;
+use mujoco_rs::mujoco_c::{mjtEq, mjtJoint, mjtTrn};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Name of the ground geom the builder adds.
+pub const GROUND_GEOM: &str = "anybipe_ground";
+
+/// One actuated joint, resolved.
+#[derive(Debug, Clone)]
+pub struct JointInfo {
+    pub name: String,
+    pub qpos_adr: usize,
+    pub dof_adr: usize,
+    /// Actuator driving it and its gear (ctrl = torque / gear).
+    pub actuator: usize,
+    pub gear: f64,
+    /// Position limits; infinite when the joint is unlimited.
+    pub range: [f64; 2],
+    pub default: f64,
+    pub kp: f64,
+    pub kd: f64,
+    pub torque_limit: f64,
+    pub velocity_limit: f64,
+}
+
+/// The compiled model of a task with every robot-file name resolved.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    pub model: Arc<MjModel>,
+    pub robot: RobotConfig,
+    pub joints: Vec<JointInfo>,
+    pub base_body: usize,
+    pub base_qpos_adr: usize,
+    pub base_dof_adr: usize,
+    pub feet: Vec<usize>,
+    pub terminate_bodies: Vec<usize>,
+    pub penalize_bodies: Vec<usize>,
+    /// Geoms of the robot (all geoms of bodies under the base).
+    pub robot_geoms: Vec<usize>,
+    pub ground_geom: usize,
+    /// Total robot mass (kg) of the unrandomised model.
+    pub total_mass: f64,
+    pub action_scale: f64,
+}
+
+fn model_error(path: &Path, message: impl std::fmt::Display) -> SimError {
+    SimError::Model { path: path.to_path_buf(), message: message.to_string() }
+}
+
+/// Names of objects of `kind` in `model`, for hints.
+fn names(model: &MjModel, kind: MjtObjBase, count: usize) -> Vec<String> {
+    (0..count).filter_map(|i| model.id_to_name(kind, i).map(str::to_string)).filter(|n| !n.is_empty()).collect()
+}
+
+fn hint(candidates: &[String], wanted: &str) -> String {
+    let lower = wanted.to_lowercase();
+    let close: Vec<&String> = candidates
+        .iter()
+        .filter(|c| {
+            let c = c.to_lowercase();
+            c.contains(&lower) || lower.contains(&c) || common_prefix(&c, &lower) >= 3
+        })
+        .take(5)
+        .collect();
+    let shown: Vec<&String> = if close.is_empty() { candidates.iter().take(12).collect() } else { close };
+    if shown.is_empty() {
+        String::new()
+    } else {
+        format!(" (did you mean one of: {})", shown.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "))
+    }
+}
+
+fn common_prefix(a: &str, b: &str) -> usize {
+    a.chars().zip(b.chars()).take_while(|(x, y)| x == y).count()
+}
+
+impl RobotModel {
+    /// Builds the task's model: robot, floating base, motors, locks and terrain.
+    pub fn build(task: &TaskConfig, robot: &RobotConfig, terrain: &Terrain) -> Result<Self> {
+        let model_path = robot.model_path();
+        if !model_path.is_file() {
+            return Err(SimError::invalid(&robot.path, "model", format!("model file {} does not exist", model_path.display())));
+        }
+        let load = || MjSpec::from_xml(&model_path).map_err(|e| model_error(&model_path, e));
+        // First pass: compile the model as written to check names against it.
+        let plain = load()?.compile().map_err(|e| model_error(&model_path, e))?;
+        let body_names = names(&plain, MjtObjBase::mjOBJ_BODY, plain.ffi().nbody as usize);
+        let joint_names = names(&plain, MjtObjBase::mjOBJ_JOINT, plain.ffi().njnt as usize);
+        let unknown = |key: &str, kind: &'static str, name: &str, all: &[String]| SimError::UnknownName {
+            path: robot.path.clone(),
+            key: key.to_string(),
+            kind,
+            name: name.to_string(),
+            model: model_path.clone(),
+            hint: hint(all, name),
+        };
+        let body_id = |key: &str, name: &str| plain.name_to_id(MjtObjBase::mjOBJ_BODY, name).ok_or_else(|| unknown(key, "body", name, &body_names));
+        let base_plain = body_id("base_body", &robot.base_body)?;
+        if plain.body_parentid()[base_plain] != 0 {
+            return Err(SimError::invalid(&robot.path, "base_body", format!("`{}` must be a direct child of the world body to float", robot.base_body)));
+        }
+        for (key, list) in [("feet", &robot.feet), ("terminate_contacts", &robot.terminate_contacts), ("penalize_contacts", &robot.penalize_contacts)] {
+            for name in list {
+                body_id(key, name)?;
+            }
+        }
+        let mut needs_motor = Vec::new();
+        for (key, list) in [("joints", &robot.joints), ("locked_joints", &robot.locked_joints)] {
+            for name in list {
+                let j = plain.name_to_id(MjtObjBase::mjOBJ_JOINT, name).ok_or_else(|| unknown(key, "joint", name, &joint_names))?;
+                let ty = plain.jnt_type()[j];
+                if ty != mjtJoint::mjJNT_HINGE && ty != mjtJoint::mjJNT_SLIDE {
+                    return Err(SimError::invalid(&robot.path, key, format!("joint `{name}` is not a hinge or slide joint")));
+                }
+                if key == "joints" {
+                    match find_actuator(&plain, j) {
+                        Some(a) if plain.actuator_biastype()[a] != mujoco_rs::mujoco_c::mjtBias::mjBIAS_NONE => {
+                            let act = plain.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string();
+                            return Err(SimError::invalid(&model_path, "actuator", format!("actuator `{act}` on joint `{name}` is a servo; anybipe computes PD torques itself and needs a <motor> (or none, and it adds one)")));
+                        }
+                        Some(_) => {}
+                        None => needs_motor.push(name.clone()),
+                    }
+                }
+            }
+        }
+        let has_free = {
+            let adr = plain.body_jntadr()[base_plain];
+            adr >= 0 && plain.jnt_type()[adr as usize] == mjtJoint::mjJNT_FREE
+        };
+
+        // Second pass: edit the spec and compile the task model.
+        let mut spec = load()?;
+        if !has_free {
+            let base = spec.body_mut(&robot.base_body).ok_or_else(|| unknown("base_body", "body", &robot.base_body, &body_names))?;
+            base.add_free_joint();
+        }
+        let torque_limits = robot.torque_limits.expand(robot.joints.len(), &robot.path, "torque_limits")?;
+        for name in &needs_motor {
+            let i = robot.joints.iter().position(|j| j == name).expect("listed joint");
+            let limit = torque_limits[i];
+            let act = spec.add_actuator().with_trntype(mjtTrn::mjTRN_JOINT);
+            act.set_to_motor();
+            act.set_target(name);
+            act.set_name(&format!("{name}_motor")).map_err(|e| model_error(&model_path, e))?;
+            act.ctrlrange_mut().copy_from_slice(&[-limit, limit]);
+            act.set_ctrllimited(mujoco_rs::mujoco_c::mjtLimited::mjLIMITED_TRUE);
+        }
+        for name in &robot.locked_joints {
+            let eq = spec.add_equality().with_type(mjtEq::mjEQ_JOINT);
+            eq.set_name1(name);
+            eq.data_mut()[..5].copy_from_slice(&[0.0; 5]);
+        }
+        terrain.add_to_spec(&mut spec, task.terrain.friction);
+        let mut model = spec.compile().map_err(|e| model_error(&model_path, e))?;
+        model.opt_mut().timestep = task.env.sim_dt;
+        Self::resolve(model, task, robot)
+    }
+
+    fn resolve(model: MjModel, task: &TaskConfig, robot: &RobotConfig) -> Result<Self> {
+        let n = robot.joints.len();
+        let p = &robot.path;
+        let default = robot.default_pose.expand(n, p, "default_pose")?;
+        let kp = robot.kp.expand(n, p, "kp")?;
+        let kd = robot.kd.expand(n, p, "kd")?;
+        let tl = robot.torque_limits.expand(n, p, "torque_limits")?;
+        let vl = robot.velocity_limits.expand(n, p, "velocity_limits")?;
+        let id = |kind, name: &str| model.name_to_id(kind, name).expect("checked on the plain model");
+        let mut joints = Vec::with_capacity(n);
+        for (i, name) in robot.joints.iter().enumerate() {
+            let j = id(MjtObjBase::mjOBJ_JOINT, name);
+            let actuator = find_actuator(&model, j).expect("every joint has a motor after editing");
+            let range = if model.jnt_limited()[j] { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] };
+            joints.push(JointInfo {
+                name: name.clone(),
+                qpos_adr: model.jnt_qposadr()[j] as usize,
+                dof_adr: model.jnt_dofadr()[j] as usize,
+                actuator,
+                gear: model.actuator_gear()[actuator][0],
+                range,
+                default: default[i],
+                kp: kp[i],
+                kd: kd[i],
+                torque_limit: tl[i],
+                velocity_limit: vl[i],
+            });
+        }
+        let base_body = id(MjtObjBase::mjOBJ_BODY, &robot.base_body);
+        let free = model.body_jntadr()[base_body] as usize;
+        let bodies = |list: &[String]| list.iter().map(|b| id(MjtObjBase::mjOBJ_BODY, b)).collect::<Vec<_>>();
+        let ground_geom = id(MjtObjBase::mjOBJ_GEOM, GROUND_GEOM);
+        let robot_geoms = (0..model.ffi().ngeom as usize)
+            .filter(|&g| model.body_rootid()[model.geom_bodyid()[g] as usize] as usize == base_body)
+            .collect();
+        let total_mass = (0..model.ffi().nbody as usize)
+            .filter(|&b| model.body_rootid()[b] as usize == base_body)
+            .map(|b| model.body_mass()[b])
+            .sum();
+        Ok(Self {
+            joints,
+            base_body,
+            base_qpos_adr: model.jnt_qposadr()[free] as usize,
+            base_dof_adr: model.jnt_dofadr()[free] as usize,
+            feet: bodies(&robot.feet),
+            terminate_bodies: bodies(&robot.terminate_contacts),
+            penalize_bodies: bodies(&robot.penalize_contacts),
+            robot_geoms,
+            ground_geom,
+            total_mass,
+            action_scale: task.control.action_scale.unwrap_or(robot.action_scale),
+            robot: robot.clone(),
+            model: Arc::new(model),
+        })
+    }
+
+    /// Number of actuated joints.
+    pub fn num_dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Whether the ground is a height field.
+    pub fn is_heightfield(task: &TaskConfig) -> bool {
+        task.terrain.kind == TerrainKind::Grid
+    }
+}
+
+/// The actuator with a joint transmission on joint `j`, if any.
+fn find_actuator(model: &MjModel, j: usize) -> Option<usize> {
+    (0..model.ffi().nu as usize).find(|&a| model.actuator_trntype()[a] == mjtTrn::mjTRN_JOINT && model.actuator_trnid()[a][0] as usize == j)
+}
