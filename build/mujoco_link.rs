@@ -8,8 +8,14 @@ fn main() {
     let dir = match std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
         Ok(dir) => PathBuf::from(dir),
         Err(_) => {
-            let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
-            manifest.ancestors().find(|p| p.join(".mujoco").is_dir()).map(|p| p.join(".mujoco/lib")).unwrap_or_default()
+            let manifest = PathBuf::from(
+                std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+            );
+            manifest
+                .ancestors()
+                .find(|p| p.join(".mujoco").is_dir())
+                .map(|p| p.join(".mujoco/lib"))
+                .unwrap_or_default()
         }
     };
     if !dir.join("libmujoco.so").exists() {

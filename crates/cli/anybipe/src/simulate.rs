@@ -33,7 +33,11 @@ fn resolve(path: &Path) -> PathBuf {
     }
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..");
     let bundled = repo.join(path);
-    if bundled.exists() { bundled } else { path.to_path_buf() }
+    if bundled.exists() {
+        bundled
+    } else {
+        path.to_path_buf()
+    }
 }
 
 fn load(path: &Path) -> Result<(TaskConfig, anybipe_sim::RobotConfig)> {
@@ -44,18 +48,45 @@ fn load(path: &Path) -> Result<(TaskConfig, anybipe_sim::RobotConfig)> {
 pub fn check(task: &Path) -> Result<()> {
     let (mut cfg, robot) = load(task)?;
     cfg.env.num_envs = 1;
-    let env = LocomotionEnv::new(cfg, robot).with_context(|| format!("building the environment of {}", task.display()))?;
+    let env = LocomotionEnv::new(cfg, robot)
+        .with_context(|| format!("building the environment of {}", task.display()))?;
     let r = env.robot();
-    println!("task {} on robot {} ({} actuated joints, {:.2} kg)", env.task().name, r.robot.name, r.num_dof(), r.total_mass);
+    println!(
+        "task {} on robot {} ({} actuated joints, {:.2} kg)",
+        env.task().name,
+        r.robot.name,
+        r.num_dof(),
+        r.total_mass
+    );
     for j in &r.joints {
         println!(
             "  {:<24} default {:+.3}  kp {:>6.1}  kd {:>5.2}  torque {:>6.1} N m  range [{:+.2}, {:+.2}]",
             j.name, j.default, j.kp, j.kd, j.torque_limit, j.range[0], j.range[1]
         );
     }
-    println!("policy observation: {} entries; critic observation: {}", env.layout().num_obs(), env.layout().num_privileged());
-    println!("policy step {:.3} s ({} physics steps of {:.4} s)", env.task().policy_dt(), env.task().env.decimation, env.task().env.sim_dt);
-    println!("terrain: {}", if env.terrain().is_grid() { format!("{} levels x {} columns", env.terrain().num_levels, env.terrain().num_cols) } else { "flat".into() });
+    println!(
+        "policy observation: {} entries; critic observation: {}",
+        env.layout().num_obs(),
+        env.layout().num_privileged()
+    );
+    println!(
+        "policy step {:.3} s ({} physics steps of {:.4} s)",
+        env.task().policy_dt(),
+        env.task().env.decimation,
+        env.task().env.sim_dt
+    );
+    println!(
+        "terrain: {}",
+        if env.terrain().is_grid() {
+            format!(
+                "{} levels x {} columns",
+                env.terrain().num_levels,
+                env.terrain().num_cols
+            )
+        } else {
+            "flat".into()
+        }
+    );
     Ok(())
 }
 
@@ -71,7 +102,8 @@ pub fn run(args: SimArgs) -> Result<()> {
     if let Some(s) = args.seed {
         cfg.env.seed = s;
     }
-    let mut env = LocomotionEnv::new(cfg, robot).with_context(|| format!("building the environment of {}", args.task.display()))?;
+    let mut env = LocomotionEnv::new(cfg, robot)
+        .with_context(|| format!("building the environment of {}", args.task.display()))?;
     let task = env.task().clone();
     let steps = (args.seconds / task.policy_dt()).ceil() as usize;
     let n = env.num_envs();
@@ -82,11 +114,21 @@ pub fn run(args: SimArgs) -> Result<()> {
         env.robot().robot.name,
         args.seconds,
         env.threads(),
-        if task.domain_rand.push.enabled { format!("every {:.1} s up to {:.1} m/s", task.domain_rand.push.interval_s, task.domain_rand.push.max_vel_xy) } else { "off".into() }
+        if task.domain_rand.push.enabled {
+            format!(
+                "every {:.1} s up to {:.1} m/s",
+                task.domain_rand.push.interval_s, task.domain_rand.push.max_vel_xy
+            )
+        } else {
+            "off".into()
+        }
     );
     let actions = vec![0.0f32; n * env.num_actions()];
     let bar = ProgressBar::new(steps as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}").expect("valid template"));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .expect("valid template"),
+    );
     let mut episodes = Vec::new();
     let mut height_sum = 0.0f64;
     let mut height_min = f64::MAX;
@@ -105,13 +147,27 @@ pub fn run(args: SimArgs) -> Result<()> {
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let env_steps = (steps * n) as f64;
-    println!("{:.0} env-steps/s ({:.1}x real time per env, {:.2} s wall)", env_steps / wall, env_steps * task.policy_dt() / wall, wall);
+    println!(
+        "{:.0} env-steps/s ({:.1}x real time per env, {:.2} s wall)",
+        env_steps / wall,
+        env_steps * task.policy_dt() / wall,
+        wall
+    );
     let mut causes: BTreeMap<String, usize> = BTreeMap::new();
     for e in &episodes {
         *causes.entry(e.cause.label()).or_default() += 1;
     }
-    let failures: Vec<f32> = episodes.iter().filter(|e| e.cause.is_failure()).map(|e| e.survival_s).collect();
-    println!("episodes ended: {} ({} failures, {} time-outs)", episodes.len(), failures.len(), episodes.len() - failures.len());
+    let failures: Vec<f32> = episodes
+        .iter()
+        .filter(|e| e.cause.is_failure())
+        .map(|e| e.survival_s)
+        .collect();
+    println!(
+        "episodes ended: {} ({} failures, {} time-outs)",
+        episodes.len(),
+        failures.len(),
+        episodes.len() - failures.len()
+    );
     for (cause, count) in &causes {
         println!("  {cause:<24} {count}");
     }
@@ -127,11 +183,24 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
     let pushes: u32 = episodes.iter().map(|e| e.pushes).sum();
     println!("pushes received in ended episodes: {pushes}");
-    println!("base height above ground: mean {:.3} m, min {:.3} m (nominal {:.3} m)", height_sum / env_steps, height_min, env.robot().robot.nominal_base_height);
-    let standing = (0..n).filter(|&i| env.state(i).episode_time as f64 > args.seconds * 0.5).count();
+    println!(
+        "base height above ground: mean {:.3} m, min {:.3} m (nominal {:.3} m)",
+        height_sum / env_steps,
+        height_min,
+        env.robot().robot.nominal_base_height
+    );
+    let standing = (0..n)
+        .filter(|&i| env.state(i).episode_time as f64 > args.seconds * 0.5)
+        .count();
     println!("envs upright for the last half of the run: {standing} of {n}");
-    if episodes.iter().any(|e| matches!(e.cause, Termination::Contact(_) | Termination::Orientation)) && env.robot().robot.name == "pointfoot" {
-        println!("note: a point-foot biped cannot stand still on PD alone; it must step to balance, which training (anybipe train) teaches.");
+    if episodes
+        .iter()
+        .any(|e| matches!(e.cause, Termination::Contact(_) | Termination::Orientation))
+        && env.robot().robot.name == "pointfoot"
+    {
+        println!(
+            "note: a point-foot biped cannot stand still on PD alone; it must step to balance, which training (anybipe train) teaches."
+        );
     }
     Ok(())
 }

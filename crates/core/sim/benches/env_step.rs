@@ -1,1 +1,138 @@
-fn main() {}
+//! Environment overhead benchmark. In one run, for each shipped robot at 1 and 2 threads:
+//! - `raw`: plain `mj_step` loops over one MjData per env on the task's model (controls held over
+//!   each control step from a PD to the default pose, reset when the base falls);
+//! - `env`: the full environment step (PD every physics step, state catalog, contacts, commands,
+//!   pushes, noisy observations, resets, domain randomisation; rewards off);
+//! - `physics`: the env's own time inside `mj_step` (measured in the env), so `overhead` compares
+//!   the env against exactly the physics it ran, free of the difference in robot states that makes
+//!   the raw loop's states differ from the env's.
+//! Both loops run inside their thread pool, as a trainer does. Figures are medians over
+//! interleaved rounds. The bar: overhead under 15 %.
+//!
+//! Run: `cargo bench -p anybipe-sim --bench env_step [envs] [steps per round] [rounds]`.
+use anybipe_sim::{LocomotionEnv, TaskConfig};
+use mujoco_rs::prelude::*;
+use rayon::prelude::*;
+use std::path::Path;
+use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    v[v.len() / 2]
+}
+
+type Data = MjData<std::sync::Arc<MjModel>>;
+
+fn raw_round(
+    env: &LocomotionEnv,
+    datas: &mut [Data],
+    pool: &rayon::ThreadPool,
+    steps: usize,
+) -> f64 {
+    let robot = env.robot();
+    let dec = env.task().env.decimation;
+    let nominal = robot.robot.nominal_base_height;
+    let start = Instant::now();
+    pool.install(|| {
+        for _ in 0..steps {
+            datas.par_iter_mut().for_each(|d| {
+                for j in &robot.joints {
+                    let tau =
+                        j.kp * (j.default - d.qpos()[j.qpos_adr]) - j.kd * d.qvel()[j.dof_adr];
+                    d.ctrl_mut()[j.actuator] = tau.clamp(-j.torque_limit, j.torque_limit);
+                }
+                for _ in 0..dec {
+                    d.step();
+                }
+                if d.qpos()[robot.base_qpos_adr + 2] < 0.5 * nominal {
+                    init(env, d);
+                }
+            })
+        }
+    });
+    (steps * datas.len()) as f64 / start.elapsed().as_secs_f64()
+}
+
+fn init(env: &LocomotionEnv, d: &mut Data) {
+    let robot = env.robot();
+    d.reset();
+    d.qpos_mut()[robot.base_qpos_adr + 2] = robot.robot.nominal_base_height + 0.01;
+    for j in &robot.joints {
+        d.qpos_mut()[j.qpos_adr] = j.default;
+    }
+}
+
+/// Returns (env-steps/s, env-steps/s the physics alone would allow at this thread count).
+fn env_round(env: &mut LocomotionEnv, steps: usize, threads: usize) -> (f64, f64) {
+    let actions = vec![0.0f32; env.num_envs() * env.num_actions()];
+    let physics0 = env.physics_seconds();
+    let pool = env.pool();
+    let start = Instant::now();
+    pool.install(|| {
+        for _ in 0..steps {
+            env.step(&actions);
+        }
+    });
+    let wall = start.elapsed().as_secs_f64();
+    let physics = (env.physics_seconds() - physics0) / threads as f64;
+    let n = (steps * env.num_envs()) as f64;
+    (n / wall, n / physics)
+}
+
+fn main() {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let envs = args.first().copied().unwrap_or(64);
+    let steps = args.get(1).copied().unwrap_or(50);
+    let rounds = args.get(2).copied().unwrap_or(7);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../tasks");
+    println!(
+        "envs {envs}, {steps} env-steps per round, median of {rounds} interleaved rounds; rewards off"
+    );
+    println!(
+        "{:<16} {:>3} {:>11} {:>11} {:>8} {:>15} {:>9}",
+        "task", "thr", "raw step/s", "env step/s", "env/raw", "env physics/s", "overhead"
+    );
+    for task in [
+        "pointfoot_flat",
+        "h1_flat",
+        "humanoid12_flat",
+        "pointfoot_rough",
+    ] {
+        for threads in [1, 2] {
+            let (mut t, r) =
+                TaskConfig::load(&root.join(format!("{task}.toml"))).expect("shipped task");
+            t.env.num_envs = envs;
+            t.env.threads = threads;
+            let mut env = LocomotionEnv::new(t, r).expect("env builds");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let mut datas: Vec<Data> = (0..envs)
+                .map(|_| MjData::new(env.robot().model.clone()))
+                .collect();
+            datas.iter_mut().for_each(|d| init(&env, d));
+            raw_round(&env, &mut datas, &pool, steps / 5 + 1);
+            env_round(&mut env, steps / 5 + 1, threads);
+            let (mut raws, mut fulls, mut overheads, mut physics) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..rounds {
+                raws.push(raw_round(&env, &mut datas, &pool, steps));
+                let (rate, phys) = env_round(&mut env, steps, threads);
+                fulls.push(rate);
+                physics.push(phys);
+                overheads.push(phys / rate - 1.0);
+            }
+            let (r, f) = (median(raws), median(fulls));
+            println!(
+                "{task:<16} {threads:>3} {r:>11.0} {f:>11.0} {:>8.3} {:>15.0} {:>8.1}%",
+                f / r,
+                median(physics),
+                median(overheads) * 100.0
+            );
+        }
+    }
+}

@@ -11,7 +11,11 @@ pub fn quat_rotate_inverse(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
 pub fn quat_rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     let [w, x, y, z] = q;
     // t = 2 * cross(q.xyz, v); v' = v + w * t + cross(q.xyz, t)
-    let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];
+    let t = [
+        2.0 * (y * v[2] - z * v[1]),
+        2.0 * (z * v[0] - x * v[2]),
+        2.0 * (x * v[1] - y * v[0]),
+    ];
     [
         v[0] + w * t[0] + (y * t[2] - z * t[1]),
         v[1] + w * t[1] + (z * t[0] - x * t[2]),
@@ -78,8 +82,16 @@ mod tests {
     #[test]
     fn gravity_projection_of_a_pitched_base() {
         // Pitched nose-down by 90 degrees about y: world -z seen from the body points along -x... check sign.
-        let q = [std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2, 0.0];
+        let q = [
+            std::f64::consts::FRAC_1_SQRT_2,
+            0.0,
+            std::f64::consts::FRAC_1_SQRT_2,
+            0.0,
+        ];
         let g = quat_rotate_inverse(q, [0.0, 0.0, -1.0]);
-        assert!((g[0] - 1.0).abs() < 1e-12 && g[1].abs() < 1e-12 && g[2].abs() < 1e-12, "{g:?}");
+        assert!(
+            (g[0] - 1.0).abs() < 1e-12 && g[1].abs() < 1e-12 && g[2].abs() < 1e-12,
+            "{g:?}"
+        );
     }
 }

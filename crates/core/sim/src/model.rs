@@ -4,8 +4,8 @@
 use crate::config::{RobotConfig, TaskConfig, TerrainKind};
 use crate::error::{Result, SimError};
 use crate::terrain::Terrain;
-use mujoco_rs::prelude::*;
 use mujoco_rs::mujoco_c::{mjtEq, mjtJoint, mjtTrn};
+use mujoco_rs::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -51,12 +51,18 @@ pub struct RobotModel {
 }
 
 fn model_error(path: &Path, message: impl std::fmt::Display) -> SimError {
-    SimError::Model { path: path.to_path_buf(), message: message.to_string() }
+    SimError::Model {
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
 }
 
 /// Names of objects of `kind` in `model`, for hints.
 fn names(model: &MjModel, kind: MjtObjBase, count: usize) -> Vec<String> {
-    (0..count).filter_map(|i| model.id_to_name(kind, i).map(str::to_string)).filter(|n| !n.is_empty()).collect()
+    (0..count)
+        .filter_map(|i| model.id_to_name(kind, i).map(str::to_string))
+        .filter(|n| !n.is_empty())
+        .collect()
 }
 
 fn hint(candidates: &[String], wanted: &str) -> String {
@@ -69,11 +75,22 @@ fn hint(candidates: &[String], wanted: &str) -> String {
         })
         .take(5)
         .collect();
-    let shown: Vec<&String> = if close.is_empty() { candidates.iter().take(12).collect() } else { close };
+    let shown: Vec<&String> = if close.is_empty() {
+        candidates.iter().take(12).collect()
+    } else {
+        close
+    };
     if shown.is_empty() {
         String::new()
     } else {
-        format!(" (did you mean one of: {})", shown.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "))
+        format!(
+            " (did you mean one of: {})",
+            shown
+                .iter()
+                .map(|s| format!("`{s}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
     }
 }
 
@@ -86,44 +103,85 @@ impl RobotModel {
     pub fn build(task: &TaskConfig, robot: &RobotConfig, terrain: &Terrain) -> Result<Self> {
         let model_path = robot.model_path();
         if !model_path.is_file() {
-            return Err(SimError::invalid(&robot.path, "model", format!("model file {} does not exist", model_path.display())));
+            return Err(SimError::invalid(
+                &robot.path,
+                "model",
+                format!("model file {} does not exist", model_path.display()),
+            ));
         }
         let load = || MjSpec::from_xml(&model_path).map_err(|e| model_error(&model_path, e));
         // First pass: compile the model as written to check names against it.
         let plain = load()?.compile().map_err(|e| model_error(&model_path, e))?;
         let body_names = names(&plain, MjtObjBase::mjOBJ_BODY, plain.ffi().nbody as usize);
         let joint_names = names(&plain, MjtObjBase::mjOBJ_JOINT, plain.ffi().njnt as usize);
-        let unknown = |key: &str, kind: &'static str, name: &str, all: &[String]| SimError::UnknownName {
-            path: robot.path.clone(),
-            key: key.to_string(),
-            kind,
-            name: name.to_string(),
-            model: model_path.clone(),
-            hint: hint(all, name),
+        let unknown =
+            |key: &str, kind: &'static str, name: &str, all: &[String]| SimError::UnknownName {
+                path: robot.path.clone(),
+                key: key.to_string(),
+                kind,
+                name: name.to_string(),
+                model: model_path.clone(),
+                hint: hint(all, name),
+            };
+        let body_id = |key: &str, name: &str| {
+            plain
+                .name_to_id(MjtObjBase::mjOBJ_BODY, name)
+                .ok_or_else(|| unknown(key, "body", name, &body_names))
         };
-        let body_id = |key: &str, name: &str| plain.name_to_id(MjtObjBase::mjOBJ_BODY, name).ok_or_else(|| unknown(key, "body", name, &body_names));
         let base_plain = body_id("base_body", &robot.base_body)?;
         if plain.body_parentid()[base_plain] != 0 {
-            return Err(SimError::invalid(&robot.path, "base_body", format!("`{}` must be a direct child of the world body to float", robot.base_body)));
+            return Err(SimError::invalid(
+                &robot.path,
+                "base_body",
+                format!(
+                    "`{}` must be a direct child of the world body to float",
+                    robot.base_body
+                ),
+            ));
         }
-        for (key, list) in [("feet", &robot.feet), ("terminate_contacts", &robot.terminate_contacts), ("penalize_contacts", &robot.penalize_contacts)] {
+        for (key, list) in [
+            ("feet", &robot.feet),
+            ("terminate_contacts", &robot.terminate_contacts),
+            ("penalize_contacts", &robot.penalize_contacts),
+        ] {
             for name in list {
                 body_id(key, name)?;
             }
         }
         let mut needs_motor = Vec::new();
-        for (key, list) in [("joints", &robot.joints), ("locked_joints", &robot.locked_joints)] {
+        for (key, list) in [
+            ("joints", &robot.joints),
+            ("locked_joints", &robot.locked_joints),
+        ] {
             for name in list {
-                let j = plain.name_to_id(MjtObjBase::mjOBJ_JOINT, name).ok_or_else(|| unknown(key, "joint", name, &joint_names))?;
+                let j = plain
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
+                    .ok_or_else(|| unknown(key, "joint", name, &joint_names))?;
                 let ty = plain.jnt_type()[j];
                 if ty != mjtJoint::mjJNT_HINGE && ty != mjtJoint::mjJNT_SLIDE {
-                    return Err(SimError::invalid(&robot.path, key, format!("joint `{name}` is not a hinge or slide joint")));
+                    return Err(SimError::invalid(
+                        &robot.path,
+                        key,
+                        format!("joint `{name}` is not a hinge or slide joint"),
+                    ));
                 }
                 if key == "joints" {
                     match find_actuator(&plain, j) {
-                        Some(a) if plain.actuator_biastype()[a] != mujoco_rs::mujoco_c::mjtBias::mjBIAS_NONE => {
-                            let act = plain.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string();
-                            return Err(SimError::invalid(&model_path, "actuator", format!("actuator `{act}` on joint `{name}` is a servo; anybipe computes PD torques itself and needs a <motor> (or none, and it adds one)")));
+                        Some(a)
+                            if plain.actuator_biastype()[a]
+                                != mujoco_rs::mujoco_c::mjtBias::mjBIAS_NONE =>
+                        {
+                            let act = plain
+                                .id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a)
+                                .unwrap_or("?")
+                                .to_string();
+                            return Err(SimError::invalid(
+                                &model_path,
+                                "actuator",
+                                format!(
+                                    "actuator `{act}` on joint `{name}` is a servo; anybipe computes PD torques itself and needs a <motor> (or none, and it adds one)"
+                                ),
+                            ));
                         }
                         Some(_) => {}
                         None => needs_motor.push(name.clone()),
@@ -139,17 +197,27 @@ impl RobotModel {
         // Second pass: edit the spec and compile the task model.
         let mut spec = load()?;
         if !has_free {
-            let base = spec.body_mut(&robot.base_body).ok_or_else(|| unknown("base_body", "body", &robot.base_body, &body_names))?;
+            let base = spec
+                .body_mut(&robot.base_body)
+                .ok_or_else(|| unknown("base_body", "body", &robot.base_body, &body_names))?;
             base.add_free_joint();
         }
-        let torque_limits = robot.torque_limits.expand(robot.joints.len(), &robot.path, "torque_limits")?;
+        let torque_limits =
+            robot
+                .torque_limits
+                .expand(robot.joints.len(), &robot.path, "torque_limits")?;
         for name in &needs_motor {
-            let i = robot.joints.iter().position(|j| j == name).expect("listed joint");
+            let i = robot
+                .joints
+                .iter()
+                .position(|j| j == name)
+                .expect("listed joint");
             let limit = torque_limits[i];
             let act = spec.add_actuator().with_trntype(mjtTrn::mjTRN_JOINT);
             act.set_to_motor();
             act.set_target(name);
-            act.set_name(&format!("{name}_motor")).map_err(|e| model_error(&model_path, e))?;
+            act.set_name(&format!("{name}_motor"))
+                .map_err(|e| model_error(&model_path, e))?;
             act.ctrlrange_mut().copy_from_slice(&[-limit, limit]);
             act.set_ctrllimited(mujoco_rs::mujoco_c::mjtLimited::mjLIMITED_TRUE);
         }
@@ -172,12 +240,20 @@ impl RobotModel {
         let kd = robot.kd.expand(n, p, "kd")?;
         let tl = robot.torque_limits.expand(n, p, "torque_limits")?;
         let vl = robot.velocity_limits.expand(n, p, "velocity_limits")?;
-        let id = |kind, name: &str| model.name_to_id(kind, name).expect("checked on the plain model");
+        let id = |kind, name: &str| {
+            model
+                .name_to_id(kind, name)
+                .expect("checked on the plain model")
+        };
         let mut joints = Vec::with_capacity(n);
         for (i, name) in robot.joints.iter().enumerate() {
             let j = id(MjtObjBase::mjOBJ_JOINT, name);
             let actuator = find_actuator(&model, j).expect("every joint has a motor after editing");
-            let range = if model.jnt_limited()[j] { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] };
+            let range = if model.jnt_limited()[j] {
+                model.jnt_range()[j]
+            } else {
+                [f64::NEG_INFINITY, f64::INFINITY]
+            };
             joints.push(JointInfo {
                 name: name.clone(),
                 qpos_adr: model.jnt_qposadr()[j] as usize,
@@ -194,7 +270,11 @@ impl RobotModel {
         }
         let base_body = id(MjtObjBase::mjOBJ_BODY, &robot.base_body);
         let free = model.body_jntadr()[base_body] as usize;
-        let bodies = |list: &[String]| list.iter().map(|b| id(MjtObjBase::mjOBJ_BODY, b)).collect::<Vec<_>>();
+        let bodies = |list: &[String]| {
+            list.iter()
+                .map(|b| id(MjtObjBase::mjOBJ_BODY, b))
+                .collect::<Vec<_>>()
+        };
         let ground_geom = id(MjtObjBase::mjOBJ_GEOM, GROUND_GEOM);
         let robot_geoms = (0..model.ffi().ngeom as usize)
             .filter(|&g| model.body_rootid()[model.geom_bodyid()[g] as usize] as usize == base_body)
@@ -233,5 +313,8 @@ impl RobotModel {
 
 /// The actuator with a joint transmission on joint `j`, if any.
 fn find_actuator(model: &MjModel, j: usize) -> Option<usize> {
-    (0..model.ffi().nu as usize).find(|&a| model.actuator_trntype()[a] == mjtTrn::mjTRN_JOINT && model.actuator_trnid()[a][0] as usize == j)
+    (0..model.ffi().nu as usize).find(|&a| {
+        model.actuator_trntype()[a] == mjtTrn::mjTRN_JOINT
+            && model.actuator_trnid()[a][0] as usize == j
+    })
 }

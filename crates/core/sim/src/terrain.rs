@@ -37,8 +37,12 @@ impl TileType {
 #[derive(Debug, Clone)]
 pub struct Terrain {
     kind: TerrainKind,
-    /// Cell size (m).
+    /// Cell size (m) and its inverse.
     scale: f64,
+    inv_scale: f64,
+    /// Last sample index at which a cell starts, per axis (lookups beyond it read 0).
+    last_x: f32,
+    last_y: f32,
     /// Samples along x and y.
     nx: usize,
     ny: usize,
@@ -60,6 +64,9 @@ impl Terrain {
             TerrainKind::Flat => Self {
                 kind: TerrainKind::Flat,
                 scale: 1.0,
+                inv_scale: 1.0,
+                last_x: 0.0,
+                last_y: 0.0,
                 nx: 0,
                 ny: 0,
                 heights: Vec::new(),
@@ -81,9 +88,25 @@ impl Terrain {
         let ny = cfg.num_cols * cpt + 2 * border + 1;
         let mut heights = vec![0.0f32; nx * ny];
         let p = &cfg.proportions;
-        let shares = [p.flat, p.rough, p.smooth_slope, p.rough_slope, p.stairs_up, p.stairs_down, p.obstacles];
+        let shares = [
+            p.flat,
+            p.rough,
+            p.smooth_slope,
+            p.rough_slope,
+            p.stairs_up,
+            p.stairs_down,
+            p.obstacles,
+        ];
         let total: f64 = shares.iter().sum();
-        let types = [TileType::Flat, TileType::Rough, TileType::SmoothSlope, TileType::RoughSlope, TileType::StairsUp, TileType::StairsDown, TileType::Obstacles];
+        let types = [
+            TileType::Flat,
+            TileType::Rough,
+            TileType::SmoothSlope,
+            TileType::RoughSlope,
+            TileType::StairsUp,
+            TileType::StairsDown,
+            TileType::Obstacles,
+        ];
         let column_types: Vec<TileType> = (0..cfg.num_cols)
             .map(|c| {
                 let choice = (c as f64 + 0.5) / cfg.num_cols as f64 * total;
@@ -94,7 +117,13 @@ impl Terrain {
                         return *t;
                     }
                 }
-                *types.iter().zip(shares).rev().find(|(_, s)| *s > 0.0).map(|(t, _)| t).expect("positive share")
+                *types
+                    .iter()
+                    .zip(shares)
+                    .rev()
+                    .find(|(_, s)| *s > 0.0)
+                    .map(|(t, _)| t)
+                    .expect("positive share")
             })
             .collect();
         let mut rng = Rng::new(cfg.seed, 0x7e44a1);
@@ -118,6 +147,9 @@ impl Terrain {
         let mut terrain = Self {
             kind: TerrainKind::Grid,
             scale: h,
+            inv_scale: 1.0 / h,
+            last_x: (nx - 1) as f32,
+            last_y: (ny - 1) as f32,
             nx,
             ny,
             heights,
@@ -148,21 +180,38 @@ impl Terrain {
     }
 
     /// Ground height (m) at world (x, y), bilinear between samples; 0 off the grid and on a plane.
+    #[inline]
     pub fn height_at(&self, x: f64, y: f64) -> f64 {
         if self.kind == TerrainKind::Flat {
             return 0.0;
         }
-        let fx = x / self.scale;
-        let fy = y / self.scale;
-        if !(fx >= 0.0 && fy >= 0.0) || fx >= (self.nx - 1) as f64 || fy >= (self.ny - 1) as f64 {
+        let fx = (x * self.inv_scale) as f32;
+        let fy = (y * self.inv_scale) as f32;
+        if !(fx >= 0.0 && fy >= 0.0 && fx < self.last_x && fy < self.last_y) {
             return 0.0;
         }
         let (ix, iy) = (fx as usize, fy as usize);
-        let (tx, ty) = ((fx - ix as f64) as f32, (fy - iy as f64) as f32);
-        let at = |i: usize, j: usize| self.heights[j * self.nx + i];
-        let h0 = at(ix, iy) * (1.0 - tx) + at(ix + 1, iy) * tx;
-        let h1 = at(ix, iy + 1) * (1.0 - tx) + at(ix + 1, iy + 1) * tx;
-        (h0 * (1.0 - ty) + h1 * ty) as f64
+        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
+        let i = iy * self.nx + ix;
+        // One bounds check for the four corners.
+        let h = &self.heights[i..i + self.nx + 2];
+        let h0 = h[0] + (h[1] - h[0]) * tx;
+        let h1 = h[self.nx] + (h[self.nx + 1] - h[self.nx]) * tx;
+        (h0 + (h1 - h0) * ty) as f64
+    }
+
+    /// Heights at a grid of points given in a frame at (x, y) rotated by `yaw` (the base's yaw
+    /// frame), row by row of `xs`: `out[i * ys.len() + j]` is the height at offset (xs[i], ys[j]).
+    pub fn sample_grid(&self, x: f64, y: f64, yaw: f64, xs: &[f64], ys: &[f64], out: &mut [f32]) {
+        let (s, c) = yaw.sin_cos();
+        let mut k = 0;
+        for &px in xs {
+            let (ax, ay) = (x + c * px, y + s * px);
+            for &py in ys {
+                out[k] = self.height_at(ax - s * py, ay + c * py) as f32;
+                k += 1;
+            }
+        }
     }
 
     /// Highest ground within `radius` of (x, y), on a coarse ring of samples (for spawning).
@@ -181,12 +230,19 @@ impl Terrain {
     pub fn add_to_spec(&self, spec: &mut MjSpec, friction: f64) {
         match self.kind {
             TerrainKind::Flat => {
-                let g = spec.world_body_mut().add_geom().with_type(MjtGeomBase::mjGEOM_PLANE).with_size([0.0, 0.0, 0.05]);
+                let g = spec
+                    .world_body_mut()
+                    .add_geom()
+                    .with_type(MjtGeomBase::mjGEOM_PLANE)
+                    .with_size([0.0, 0.0, 0.05]);
                 g.set_name(GROUND_GEOM).expect("fresh name");
                 g.friction_mut()[0] = friction;
             }
             TerrainKind::Grid => {
-                let (lo, hi) = self.heights.iter().fold((f32::MAX, f32::MIN), |(a, b), &h| (a.min(h), b.max(h)));
+                let (lo, hi) = self
+                    .heights
+                    .iter()
+                    .fold((f32::MAX, f32::MIN), |(a, b), &h| (a.min(h), b.max(h)));
                 let span = (hi - lo).max(1e-3);
                 let normalised: Vec<f32> = self.heights.iter().map(|&h| (h - lo) / span).collect();
                 let sx = (self.nx - 1) as f64 * self.scale / 2.0;
@@ -197,7 +253,11 @@ impl Terrain {
                 hf.set_ncol(self.nx as i32);
                 hf.size_mut().copy_from_slice(&[sx, sy, span as f64, 1.0]);
                 hf.set_userdata(&normalised);
-                let g = spec.world_body_mut().add_geom().with_type(MjtGeomBase::mjGEOM_HFIELD).with_hfieldname("anybipe_terrain");
+                let g = spec
+                    .world_body_mut()
+                    .add_geom()
+                    .with_type(MjtGeomBase::mjGEOM_HFIELD)
+                    .with_hfieldname("anybipe_terrain");
                 g.set_name(GROUND_GEOM).expect("fresh name");
                 g.pos_mut().copy_from_slice(&[sx, sy, lo as f64]);
                 g.friction_mut()[0] = friction;
@@ -232,10 +292,16 @@ fn tile_heights(ty: TileType, d: f64, cpt: usize, h: f64, col: usize, rng: &mut 
             let step_width = 0.31;
             let step_height = 0.05 + 0.18 * d;
             // Up: the centre is a pit and walking out climbs; down: the centre is the top.
-            let sign = if ty == TileType::StairsDown { 1.0 } else { -1.0 };
+            let sign = if ty == TileType::StairsDown {
+                1.0
+            } else {
+                -1.0
+            };
             for v in 0..n {
                 for u in 0..n {
-                    let steps = ((half - ring(u, v).max(platform)) / step_width).floor().max(0.0);
+                    let steps = ((half - ring(u, v).max(platform)) / step_width)
+                        .floor()
+                        .max(0.0);
                     out[v * n + u] = (sign * step_height * steps) as f32;
                 }
             }
@@ -251,7 +317,8 @@ fn tile_heights(ty: TileType, d: f64, cpt: usize, h: f64, col: usize, rng: &mut 
                 for v in 0..n {
                     for u in 0..n {
                         let (px, py) = (u as f64 * h, v as f64 * h);
-                        let on_platform = (px - half).abs() < platform && (py - half).abs() < platform;
+                        let on_platform =
+                            (px - half).abs() < platform && (py - half).abs() < platform;
                         if px >= x && px < x + w && py >= y && py < y + l && !on_platform {
                             out[v * n + u] = z as f32;
                         }
@@ -267,7 +334,9 @@ fn tile_heights(ty: TileType, d: f64, cpt: usize, h: f64, col: usize, rng: &mut 
 fn add_noise(out: &mut [f32], n: usize, h: f64, amp: f64, rng: &mut Rng) {
     let coarse = (0.2 / h).round().max(1.0) as usize;
     let m = n / coarse + 2;
-    let lattice: Vec<f32> = (0..m * m).map(|_| (rng.symmetric() as f64 * amp) as f32).collect();
+    let lattice: Vec<f32> = (0..m * m)
+        .map(|_| (rng.symmetric() as f64 * amp) as f32)
+        .collect();
     for v in 0..n {
         for u in 0..n {
             let (fu, fv) = (u as f32 / coarse as f32, v as f32 / coarse as f32);
@@ -287,26 +356,52 @@ mod tests {
     use proptest::prelude::*;
 
     fn grid_cfg() -> TerrainConfig {
-        TerrainConfig { kind: TerrainKind::Grid, num_levels: 4, num_cols: 7, tile_size: 4.0, border_size: 2.0, ..TerrainConfig::default() }
+        TerrainConfig {
+            kind: TerrainKind::Grid,
+            num_levels: 4,
+            num_cols: 7,
+            tile_size: 4.0,
+            border_size: 2.0,
+            ..TerrainConfig::default()
+        }
     }
 
     #[test]
     fn harder_levels_are_rougher() {
         let mut cfg = grid_cfg();
-        cfg.proportions = crate::config::TerrainProportions { stairs_up: 1.0, flat: 0.0, rough: 0.0, smooth_slope: 0.0, rough_slope: 0.0, stairs_down: 0.0, obstacles: 0.0 };
+        cfg.proportions = crate::config::TerrainProportions {
+            stairs_up: 1.0,
+            flat: 0.0,
+            rough: 0.0,
+            smooth_slope: 0.0,
+            rough_slope: 0.0,
+            stairs_down: 0.0,
+            obstacles: 0.0,
+        };
         let t = Terrain::new(&cfg);
         let spread = |level: usize| {
             let [x, y, _] = t.origin(level, 0);
-            let hs: Vec<f64> = (0..20).map(|k| t.height_at(x + k as f64 * 0.1, y)).collect();
-            hs.iter().cloned().fold(f64::MIN, f64::max) - hs.iter().cloned().fold(f64::MAX, f64::min)
+            let hs: Vec<f64> = (0..20)
+                .map(|k| t.height_at(x + k as f64 * 0.1, y))
+                .collect();
+            hs.iter().cloned().fold(f64::MIN, f64::max)
+                - hs.iter().cloned().fold(f64::MAX, f64::min)
         };
-        assert!(spread(3) > spread(0), "level 3 spread {} vs level 0 {}", spread(3), spread(0));
+        assert!(
+            spread(3) > spread(0),
+            "level 3 spread {} vs level 0 {}",
+            spread(3),
+            spread(0)
+        );
         assert!(t.column_types.iter().all(|c| *c == TileType::StairsUp));
     }
 
     #[test]
     fn columns_follow_proportions() {
-        let t = Terrain::new(&TerrainConfig { num_cols: 20, ..grid_cfg() });
+        let t = Terrain::new(&TerrainConfig {
+            num_cols: 20,
+            ..grid_cfg()
+        });
         let count = |ty| t.column_types.iter().filter(|c| **c == ty).count();
         assert_eq!(count(TileType::SmoothSlope), 2);
         assert_eq!(count(TileType::RoughSlope), 2);

@@ -6,7 +6,11 @@ use common::*;
 use std::path::{Path, PathBuf};
 
 /// Copies the point-foot robot into `dir`, applying `edit` to its robot file and `edit_xml` to its MJCF.
-fn robot_copy(dir: &Path, edit: impl Fn(String) -> String, edit_xml: impl Fn(String) -> String) -> PathBuf {
+fn robot_copy(
+    dir: &Path,
+    edit: impl Fn(String) -> String,
+    edit_xml: impl Fn(String) -> String,
+) -> PathBuf {
     let src = repo().join("robots/pointfoot");
     let toml = std::fs::read_to_string(src.join("robot.toml")).unwrap();
     let xml = std::fs::read_to_string(src.join("pointfoot.xml")).unwrap();
@@ -20,7 +24,12 @@ fn build(task: &Path) -> Result<LocomotionEnv, SimError> {
     LocomotionEnv::new(t, r)
 }
 
-fn message(dir: &str, edit: impl Fn(String) -> String, edit_xml: impl Fn(String) -> String, extra: &str) -> String {
+fn message(
+    dir: &str,
+    edit: impl Fn(String) -> String,
+    edit_xml: impl Fn(String) -> String,
+    extra: &str,
+) -> String {
     let d = scratch(dir);
     let robot = robot_copy(&d, edit, edit_xml);
     let task = write_task_merged(&d, &robot, &[QUIET, extra]);
@@ -32,45 +41,101 @@ fn message(dir: &str, edit: impl Fn(String) -> String, edit_xml: impl Fn(String)
 
 #[test]
 fn missing_model_file_names_the_robot_file_and_the_model() {
-    let m = message("missing_model", |t| t.replace("model = \"pointfoot.xml\"", "model = \"nowhere.xml\""), |x| x, "");
-    assert!(m.contains("robot.toml") && m.contains("`model`") && m.contains("nowhere.xml") && m.contains("does not exist"), "{m}");
+    let m = message(
+        "missing_model",
+        |t| t.replace("model = \"pointfoot.xml\"", "model = \"nowhere.xml\""),
+        |x| x,
+        "",
+    );
+    assert!(
+        m.contains("robot.toml")
+            && m.contains("`model`")
+            && m.contains("nowhere.xml")
+            && m.contains("does not exist"),
+        "{m}"
+    );
 }
 
 #[test]
 fn malformed_mjcf_names_the_model_file() {
-    let m = message("bad_xml", |t| t, |x| x.replacen("<worldbody>", "<worldbody><body name=\"oops\">", 1), "");
-    assert!(m.contains("pointfoot.xml") && m.contains("MuJoCo could not load the model"), "{m}");
+    let m = message(
+        "bad_xml",
+        |t| t,
+        |x| x.replacen("<worldbody>", "<worldbody><body name=\"oops\">", 1),
+        "",
+    );
+    assert!(
+        m.contains("pointfoot.xml") && m.contains("MuJoCo could not load the model"),
+        "{m}"
+    );
 }
 
 #[test]
 fn unknown_joint_is_named_with_suggestions() {
-    let m = message("bad_joint", |t| t.replace("\"knee_L_joint\"", "\"kne_L_joint\""), |x| x, "");
-    assert!(m.contains("`joints`") && m.contains("joint `kne_L_joint`") && m.contains("pointfoot.xml"), "{m}");
-    assert!(m.contains("did you mean") && m.contains("`knee_L_joint`"), "{m}");
+    let m = message(
+        "bad_joint",
+        |t| t.replace("\"knee_L_joint\"", "\"kne_L_joint\""),
+        |x| x,
+        "",
+    );
+    assert!(
+        m.contains("`joints`") && m.contains("joint `kne_L_joint`") && m.contains("pointfoot.xml"),
+        "{m}"
+    );
+    assert!(
+        m.contains("did you mean") && m.contains("`knee_L_joint`"),
+        "{m}"
+    );
 }
 
 #[test]
 fn unknown_body_is_named() {
-    let m = message("bad_body", |t| t.replace("feet = [\"foot_L\"", "feet = [\"toe_L\""), |x| x, "");
+    let m = message(
+        "bad_body",
+        |t| t.replace("feet = [\"foot_L\"", "feet = [\"toe_L\""),
+        |x| x,
+        "",
+    );
     assert!(m.contains("`feet`") && m.contains("body `toe_L`"), "{m}");
 }
 
 #[test]
 fn wrong_number_of_gains_is_reported() {
-    let m = message("bad_gains", |t| t.replace("kp = 40.0", "kp = [40.0, 40.0, 40.0, 40.0, 40.0]"), |x| x, "");
-    assert!(m.contains("robot.toml") && m.contains("`kp` has 5 values, expected 6"), "{m}");
+    let m = message(
+        "bad_gains",
+        |t| t.replace("kp = 40.0", "kp = [40.0, 40.0, 40.0, 40.0, 40.0]"),
+        |x| x,
+        "",
+    );
+    assert!(
+        m.contains("robot.toml") && m.contains("`kp` has 5 values, expected 6"),
+        "{m}"
+    );
 }
 
 #[test]
 fn unknown_key_in_robot_file_is_an_error() {
-    let m = message("bad_robot_key", |t| format!("{t}\nkp_gain = 3.0\n"), |x| x, "");
+    let m = message(
+        "bad_robot_key",
+        |t| format!("{t}\nkp_gain = 3.0\n"),
+        |x| x,
+        "",
+    );
     assert!(m.contains("robot.toml") && m.contains("kp_gain"), "{m}");
 }
 
 #[test]
 fn unknown_key_in_task_file_is_an_error_with_its_section() {
-    let m = message("bad_task_key", |t| t, |x| x, "[terrain]\nkind = \"flat\"\nlevelz = 3\n");
-    assert!(m.contains("task.toml") && m.contains("levelz") && m.contains("expected one of"), "{m}");
+    let m = message(
+        "bad_task_key",
+        |t| t,
+        |x| x,
+        "[terrain]\nkind = \"flat\"\nlevelz = 3\n",
+    );
+    assert!(
+        m.contains("task.toml") && m.contains("levelz") && m.contains("expected one of"),
+        "{m}"
+    );
 }
 
 #[test]
@@ -88,12 +153,18 @@ fn invalid_value_names_its_key() {
     let robot = repo().join("robots/pointfoot/robot.toml");
     let task = write_task(&d, &robot, "[commands]\nlin_vel_x = [1.0, -1.0]\n");
     let m = build(&task).err().expect("must fail").to_string();
-    assert!(m.contains("`commands.lin_vel_x`") && m.contains("low <= high"), "{m}");
+    assert!(
+        m.contains("`commands.lin_vel_x`") && m.contains("low <= high"),
+        "{m}"
+    );
 }
 
 #[test]
 fn missing_task_file_names_it() {
-    let m = build(Path::new("/nonexistent/task.toml")).err().expect("must fail").to_string();
+    let m = build(Path::new("/nonexistent/task.toml"))
+        .err()
+        .expect("must fail")
+        .to_string();
     assert!(m.contains("/nonexistent/task.toml"), "{m}");
 }
 
@@ -105,9 +176,16 @@ fn servo_actuators_are_refused() {
         |x| {
             let start = x.find("<actuator>").expect("model has actuators");
             let end = x.find("</actuator>").expect("closed") + "</actuator>".len();
-            format!("{}<actuator><position name=\"servo\" joint=\"knee_L_joint\" kp=\"40\"/></actuator>{}", &x[..start], &x[end..])
+            format!(
+                "{}<actuator><position name=\"servo\" joint=\"knee_L_joint\" kp=\"40\"/></actuator>{}",
+                &x[..start],
+                &x[end..]
+            )
         },
         "",
     );
-    assert!(m.contains("servo") && m.contains("knee_L_joint") && m.contains("<motor>"), "{m}");
+    assert!(
+        m.contains("servo") && m.contains("knee_L_joint") && m.contains("<motor>"),
+        "{m}"
+    );
 }

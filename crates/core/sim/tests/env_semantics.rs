@@ -56,7 +56,10 @@ fn same_seed_same_trajectory_at_any_thread_count() {
     let c = run(&mut noisy_env(2, 5), 60, 1);
     let other = run(&mut noisy_env(1, 6), 60, 1);
     assert_eq!(a, b, "one thread, same seed");
-    assert_eq!(a, c, "two threads give the same result: every env owns its random stream");
+    assert_eq!(
+        a, c,
+        "two threads give the same result: every env owns its random stream"
+    );
     assert_ne!(a, other, "another seed differs");
 }
 
@@ -69,11 +72,22 @@ fn episodes_end_by_time_out_apart_from_failure() {
     for step in 1..=20 {
         let out = env.step(&zeros);
         if step < 20 {
-            assert!(out.dones.iter().all(|d| !d), "no env ends before the time-out (step {step})");
+            assert!(
+                out.dones.iter().all(|d| !d),
+                "no env ends before the time-out (step {step})"
+            );
         } else {
             assert!(out.dones.iter().all(|d| *d) && out.time_outs.iter().all(|t| *t));
-            timeouts = out.finished.iter().filter(|f| f.cause == Termination::TimeOut).count();
-            assert!(out.finished.iter().all(|f| f.steps == 20 && (f.survival_s - 0.4).abs() < 1e-5));
+            timeouts = out
+                .finished
+                .iter()
+                .filter(|f| f.cause == Termination::TimeOut)
+                .count();
+            assert!(
+                out.finished
+                    .iter()
+                    .all(|f| f.steps == 20 && (f.survival_s - 0.4).abs() < 1e-5)
+            );
         }
     }
     assert_eq!(timeouts, env.num_envs());
@@ -90,12 +104,20 @@ fn a_falling_robot_fails_and_is_not_a_time_out() {
     for _ in 0..250 {
         let out = env.step(&zeros);
         for (i, f) in out.finished.iter().enumerate() {
-            assert!(out.dones[f.env] && !out.time_outs[f.env], "finished {i} flagged as failure");
+            assert!(
+                out.dones[f.env] && !out.time_outs[f.env],
+                "finished {i} flagged as failure"
+            );
             failures.push(f.cause.clone());
         }
     }
     assert!(!failures.is_empty());
-    assert!(failures.iter().all(|c| matches!(c, Termination::Orientation | Termination::Contact(_))), "{failures:?}");
+    assert!(
+        failures
+            .iter()
+            .all(|c| matches!(c, Termination::Orientation | Termination::Contact(_))),
+        "{failures:?}"
+    );
 }
 
 #[test]
@@ -110,18 +132,31 @@ fn pd_torques_are_clipped_and_actions_scaled() {
     for t in &env.state(0).torques {
         assert!((t.abs() - 80.0).abs() < 1e-3, "torque {t}");
     }
-    assert!(tau0 < 40.0, "holding the default pose needs moderate torque, got {tau0}");
+    assert!(
+        tau0 < 40.0,
+        "holding the default pose needs moderate torque, got {tau0}"
+    );
     // Actions above clip_actions are clipped before scaling.
     let mut clipped = quiet_env("pointfoot", "[env]\nclip_actions = 0.1\n", "clip");
     clipped.step(&vec![5.0; clipped.num_envs() * n]);
-    assert!(clipped.state(0).actions.iter().all(|a| (*a - 0.1).abs() < 1e-6));
+    assert!(
+        clipped
+            .state(0)
+            .actions
+            .iter()
+            .all(|a| (*a - 0.1).abs() < 1e-6)
+    );
 }
 
 #[test]
 fn action_latency_delays_the_applied_action() {
     let n_act = 6;
     let mut now = quiet_env("pointfoot", "", "lat0");
-    let mut late = quiet_env("pointfoot", "[domain_rand.action_latency]\nenabled = true\nrange = [2, 2]\n", "lat2");
+    let mut late = quiet_env(
+        "pointfoot",
+        "[domain_rand.action_latency]\nenabled = true\nrange = [2, 2]\n",
+        "lat2",
+    );
     let big = vec![3.0; now.num_envs() * n_act];
     now.step(&big);
     late.step(&big);
@@ -154,7 +189,11 @@ fn commands_are_resampled_on_the_timer() {
 
 #[test]
 fn pushes_set_the_base_velocity_at_intervals() {
-    let mut env = quiet_env("h1", "[domain_rand.push]\nenabled = true\ninterval_s = 0.1\nmax_vel_xy = 1.5\n", "push");
+    let mut env = quiet_env(
+        "h1",
+        "[domain_rand.push]\nenabled = true\ninterval_s = 0.1\nmax_vel_xy = 1.5\n",
+        "push",
+    );
     let zeros = vec![0.0; env.num_envs() * env.num_actions()];
     let mut speeds = Vec::new();
     for _ in 0..6 {
@@ -163,7 +202,10 @@ fn pushes_set_the_base_velocity_at_intervals() {
         speeds.push((v[0] * v[0] + v[1] * v[1]).sqrt());
     }
     // Without pushes the robot hardly moves in 0.1 s; a push changes velocity by up to 1.5 m/s.
-    assert!(speeds.iter().cloned().fold(0.0, f32::max) > 0.2, "{speeds:?}");
+    assert!(
+        speeds.iter().cloned().fold(0.0, f32::max) > 0.2,
+        "{speeds:?}"
+    );
 }
 
 struct TwoTerms;
@@ -195,12 +237,20 @@ fn rewards_are_terms_times_dt_and_episode_sums_add_up() {
         if finished.is_empty() {
             for i in 0..env.num_envs() {
                 let expected = 0.02 * (2.0 + env.state(i).base_lin_vel[0]);
-                assert!((rewards[i] - expected).abs() < 1e-5, "{} vs {expected}", rewards[i]);
+                assert!(
+                    (rewards[i] - expected).abs() < 1e-5,
+                    "{} vs {expected}",
+                    rewards[i]
+                );
                 forward[i] += 0.02 * env.state(i).base_lin_vel[0];
             }
         } else {
             for f in &finished {
-                assert!((f.term_sums[0] - 0.02 * 2.0 * 10.0).abs() < 1e-4, "alive sum {}", f.term_sums[0]);
+                assert!(
+                    (f.term_sums[0] - 0.02 * 2.0 * 10.0).abs() < 1e-4,
+                    "alive sum {}",
+                    f.term_sums[0]
+                );
                 assert!((f.total_reward - total[f.env]).abs() < 1e-4);
                 assert!((f.term_sums[0] + f.term_sums[1] - f.total_reward).abs() < 1e-4);
             }
@@ -219,7 +269,10 @@ fn observations_follow_the_legged_gym_layout_and_scales() {
         assert!((obs[3 + k] - 0.25 * s.base_ang_vel[k]).abs() < 1e-5);
         assert!((obs[6 + k] - s.projected_gravity[k]).abs() < 1e-5);
     }
-    assert!((obs[9] - 2.0 * s.commands[0]).abs() < 1e-5 && (obs[11] - 0.25 * s.commands[2]).abs() < 1e-5);
+    assert!(
+        (obs[9] - 2.0 * s.commands[0]).abs() < 1e-5
+            && (obs[11] - 0.25 * s.commands[2]).abs() < 1e-5
+    );
     for j in 0..6 {
         assert!((obs[12 + j] - (s.dof_pos[j] - s.default_dof_pos[j])).abs() < 1e-5);
         assert!((obs[18 + j] - 0.05 * s.dof_vel[j]).abs() < 1e-5);
@@ -230,7 +283,11 @@ fn observations_follow_the_legged_gym_layout_and_scales() {
 
 #[test]
 fn noise_perturbs_only_the_policy_observation() {
-    let mut noisy = quiet_env("pointfoot", "[observations.noise]\nenabled = true\n", "noise");
+    let mut noisy = quiet_env(
+        "pointfoot",
+        "[observations.noise]\nenabled = true\n",
+        "noise",
+    );
     let out = noisy.step(&vec![0.0; 24]);
     let (obs, privileged) = (out.obs[..30].to_vec(), out.privileged_obs[..30].to_vec());
     assert_ne!(obs, privileged, "noise on");
@@ -253,7 +310,10 @@ fn domain_randomisation_draws_model_variants_within_ranges() {
     let base = env.robot().total_mass;
     for x in v {
         assert!((0.6..=0.9).contains(&x.friction));
-        assert!((x.total_mass - base - x.added_mass).abs() < 1e-9 && (1.0..=2.0).contains(&x.added_mass));
+        assert!(
+            (x.total_mass - base - x.added_mass).abs() < 1e-9
+                && (1.0..=2.0).contains(&x.added_mass)
+        );
         assert!(x.com_offset.iter().all(|c| c.abs() <= 0.02));
         let g = env.robot().ground_geom;
         assert_eq!(x.model.geom_friction()[g][0], x.friction);
@@ -273,8 +333,57 @@ fn feet_contacts_and_air_time_are_tracked() {
     assert!(s.feet_contact.iter().all(|c| *c), "{:?}", s.feet_contact);
     let fz: f32 = s.feet_contact_forces.iter().map(|f| f[2]).sum();
     let weight = env.robot().total_mass as f32 * 9.81;
-    assert!((fz - weight).abs() < 0.35 * weight, "feet carry {fz} N of {weight} N");
+    assert!(
+        (fz - weight).abs() < 0.35 * weight,
+        "feet carry {fz} N of {weight} N"
+    );
     assert!(s.feet_air_time.iter().all(|t| *t == 0.0));
     assert!(s.feet_height.iter().all(|h| h.abs() < 0.1));
     assert!((s.base_height - 1.0).abs() < 0.1);
+}
+
+#[test]
+fn diverging_physics_ends_the_episode_as_non_finite() {
+    // Absurd gains and limits make the PD loop explode; MuJoCo resets the data itself, and the env
+    // must notice and report it instead of carrying on from a silently reset state.
+    let d = scratch("diverge");
+    let src = repo().join("robots/pointfoot");
+    let toml = std::fs::read_to_string(src.join("robot.toml")).unwrap();
+    let toml = toml
+        .replace("kp = 40.0", "kp = 1.0e12")
+        .replace("torque_limits = 80.0", "torque_limits = 1.0e15")
+        .replace(
+            "model = \"pointfoot.xml\"",
+            &format!("model = \"{}\"", src.join("pointfoot.xml").display()),
+        );
+    let toml = toml.replace(
+        &format!("model = \"{}\"", src.join("pointfoot.xml").display()),
+        "model = \"pointfoot.xml\"",
+    );
+    std::fs::write(d.join("robot.toml"), toml).unwrap();
+    // Remove the model's own control clipping so that the torques really reach the joints.
+    let xml = std::fs::read_to_string(src.join("pointfoot.xml")).unwrap();
+    assert!(
+        xml.contains("ctrllimited=\"true\""),
+        "motors are clipped by ctrlrange in the model"
+    );
+    std::fs::write(
+        d.join("pointfoot.xml"),
+        xml.replace("ctrllimited=\"true\"", "ctrllimited=\"false\""),
+    )
+    .unwrap();
+    let task = write_task_merged(&d, &d.join("robot.toml"), &[QUIET]);
+    let (t, r) = TaskConfig::load(&task).unwrap();
+    let mut env = LocomotionEnv::new(t, r).unwrap();
+    let n = env.num_envs() * env.num_actions();
+    let mut causes = Vec::new();
+    for k in 0..20 {
+        let a = if k % 2 == 0 { 100.0 } else { -100.0 };
+        let out = env.step(&vec![a; n]);
+        causes.extend(out.finished.iter().map(|f| f.cause.clone()));
+    }
+    assert!(
+        causes.iter().any(|c| *c == Termination::NonFinite),
+        "{causes:?}"
+    );
 }

@@ -35,8 +35,17 @@ pub fn catalog_fields() -> Vec<CatalogField> {
             docs.push(doc.trim());
         } else if let Some(decl) = line.strip_prefix("pub ") {
             let (name, ty) = decl.split_once(':').expect("field declaration has a type");
-            let meta_line = docs.iter().rev().find(|d| d.starts_with("unit:")).copied().unwrap_or("");
-            let meaning: Vec<&str> = docs.iter().copied().filter(|d| !d.starts_with("unit:")).collect();
+            let meta_line = docs
+                .iter()
+                .rev()
+                .find(|d| d.starts_with("unit:"))
+                .copied()
+                .unwrap_or("");
+            let meaning: Vec<&str> = docs
+                .iter()
+                .copied()
+                .filter(|d| !d.starts_with("unit:"))
+                .collect();
             let meta = |key: &str| {
                 meta_line
                     .split('|')
@@ -100,16 +109,26 @@ mod tests {
                 let name = name.trim();
                 if name.chars().all(|c| c.is_ascii_lowercase() || c == '_') && !name.is_empty() {
                     count += 1;
-                    assert!(table.contains(&format!("`s.{name}`")), "field {name} is missing from the table");
+                    assert!(
+                        table.contains(&format!("`s.{name}`")),
+                        "field {name} is missing from the table"
+                    );
                 }
             }
         }
-        assert_eq!(count, catalog_fields().len(), "struct fields and parsed fields differ");
+        assert_eq!(
+            count,
+            catalog_fields().len(),
+            "struct fields and parsed fields differ"
+        );
     }
 
     #[test]
     fn checked_in_reference_table_is_current() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../docs/state_catalog.md");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../../docs/state_catalog.md"
+        );
         let text = std::fs::read_to_string(path).expect("docs/state_catalog.md exists");
         assert!(
             text.contains(&reference_table()),

@@ -10,11 +10,17 @@ use std::path::Path;
 
 /// Reads `path` and parses it as `T`, turning serde's message into one that names the file.
 pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|source| SimError::Read { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| SimError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
     parse_toml(path, &text)
 }
 
 /// Parses TOML text that came from `path` (used for messages only).
 pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T> {
-    toml::from_str(text).map_err(|e| SimError::Toml { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() })
+    toml::from_str(text).map_err(|e| SimError::Toml {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    })
 }

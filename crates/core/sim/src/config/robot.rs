@@ -19,7 +19,12 @@ impl PerJoint {
         match self {
             PerJoint::All(v) => Ok(vec![*v; n]),
             PerJoint::Each(v) if v.len() == n => Ok(v.clone()),
-            PerJoint::Each(v) => Err(SimError::WrongLength { path: path.into(), key: key.into(), got: v.len(), expected: n }),
+            PerJoint::Each(v) => Err(SimError::WrongLength {
+                path: path.into(),
+                key: key.into(),
+                got: v.len(),
+                expected: n,
+            }),
         }
     }
 }
@@ -85,35 +90,68 @@ impl RobotConfig {
 
     /// The model file, resolved against the robot file's folder.
     pub fn model_path(&self) -> PathBuf {
-        self.path.parent().unwrap_or(Path::new(".")).join(&self.model)
+        self.path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&self.model)
     }
 
     fn check(&self) -> Result<()> {
         let p = &self.path;
         if self.joints.is_empty() {
-            return Err(SimError::invalid(p, "joints", "at least one actuated joint is needed"));
+            return Err(SimError::invalid(
+                p,
+                "joints",
+                "at least one actuated joint is needed",
+            ));
         }
         if self.feet.is_empty() {
-            return Err(SimError::invalid(p, "feet", "at least one foot body is needed"));
+            return Err(SimError::invalid(
+                p,
+                "feet",
+                "at least one foot body is needed",
+            ));
         }
         if !(self.nominal_base_height > 0.0) {
-            return Err(SimError::invalid(p, "nominal_base_height", "must be a positive height in metres"));
+            return Err(SimError::invalid(
+                p,
+                "nominal_base_height",
+                "must be a positive height in metres",
+            ));
         }
         let mut seen = std::collections::HashSet::new();
         for j in &self.joints {
             if !seen.insert(j) {
-                return Err(SimError::invalid(p, "joints", format!("joint `{j}` is listed twice")));
+                return Err(SimError::invalid(
+                    p,
+                    "joints",
+                    format!("joint `{j}` is listed twice"),
+                ));
             }
         }
-        for (key, v) in [("kp", &self.kp), ("kd", &self.kd), ("torque_limits", &self.torque_limits), ("velocity_limits", &self.velocity_limits)] {
+        for (key, v) in [
+            ("kp", &self.kp),
+            ("kd", &self.kd),
+            ("torque_limits", &self.torque_limits),
+            ("velocity_limits", &self.velocity_limits),
+        ] {
             let values = v.expand(self.joints.len(), p, key)?;
             if let Some(bad) = values.iter().find(|x| !(**x >= 0.0) || !x.is_finite()) {
-                return Err(SimError::invalid(p, key, format!("{bad} is not a finite non-negative number")));
+                return Err(SimError::invalid(
+                    p,
+                    key,
+                    format!("{bad} is not a finite non-negative number"),
+                ));
             }
         }
-        self.default_pose.expand(self.joints.len(), p, "default_pose")?;
+        self.default_pose
+            .expand(self.joints.len(), p, "default_pose")?;
         if self.locked_joints.iter().any(|j| self.joints.contains(j)) {
-            return Err(SimError::invalid(p, "locked_joints", "a joint cannot be both actuated and locked"));
+            return Err(SimError::invalid(
+                p,
+                "locked_joints",
+                "a joint cannot be both actuated and locked",
+            ));
         }
         Ok(())
     }

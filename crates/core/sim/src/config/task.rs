@@ -182,7 +182,14 @@ pub struct ObsScales {
 
 impl Default for ObsScales {
     fn default() -> Self {
-        Self { lin_vel: 2.0, ang_vel: 0.25, dof_pos: 1.0, dof_vel: 0.05, height_measurements: 5.0, contact_forces: 0.01 }
+        Self {
+            lin_vel: 2.0,
+            ang_vel: 0.25,
+            dof_pos: 1.0,
+            dof_vel: 0.05,
+            height_measurements: 5.0,
+            contact_forces: 0.01,
+        }
     }
 }
 
@@ -202,7 +209,16 @@ pub struct ObsNoise {
 
 impl Default for ObsNoise {
     fn default() -> Self {
-        Self { enabled: true, level: 1.0, lin_vel: 0.1, ang_vel: 0.2, gravity: 0.05, dof_pos: 0.01, dof_vel: 1.5, height_measurements: 0.1 }
+        Self {
+            enabled: true,
+            level: 1.0,
+            lin_vel: 0.1,
+            ang_vel: 0.2,
+            gravity: 0.05,
+            dof_pos: 0.01,
+            dof_vel: 1.5,
+            height_measurements: 0.1,
+        }
     }
 }
 
@@ -220,7 +236,11 @@ pub struct TerminationConfig {
 
 impl Default for TerminationConfig {
     fn default() -> Self {
-        Self { max_tilt: 1.0, min_base_height: 0.0, contact_force_threshold: 1.0 }
+        Self {
+            max_tilt: 1.0,
+            min_base_height: 0.0,
+            contact_force_threshold: 1.0,
+        }
     }
 }
 
@@ -244,7 +264,14 @@ pub struct InitStateConfig {
 
 impl Default for InitStateConfig {
     fn default() -> Self {
-        Self { dof_pos_noise: 0.1, dof_vel_noise: 0.0, base_xy_noise: 1.0, base_vel_noise: 0.5, random_yaw: true, spawn_clearance: 0.01 }
+        Self {
+            dof_pos_noise: 0.1,
+            dof_vel_noise: 0.0,
+            base_xy_noise: 1.0,
+            base_vel_noise: 0.5,
+            random_yaw: true,
+            spawn_clearance: 0.01,
+        }
     }
 }
 
@@ -258,10 +285,16 @@ pub struct Randomize {
 
 impl Randomize {
     fn off(lo: f64, hi: f64) -> Self {
-        Self { enabled: false, range: [lo, hi] }
+        Self {
+            enabled: false,
+            range: [lo, hi],
+        }
     }
     fn on(lo: f64, hi: f64) -> Self {
-        Self { enabled: true, range: [lo, hi] }
+        Self {
+            enabled: true,
+            range: [lo, hi],
+        }
     }
 }
 
@@ -311,7 +344,11 @@ impl Default for DomainRandConfig {
             motor_strength: Randomize::off(0.9, 1.1),
             kp_scale: Randomize::off(0.9, 1.1),
             kd_scale: Randomize::off(0.9, 1.1),
-            push: PushConfig { enabled: true, interval_s: 15.0, max_vel_xy: 1.0 },
+            push: PushConfig {
+                enabled: true,
+                interval_s: 15.0,
+                max_vel_xy: 1.0,
+            },
             action_latency: Randomize::off(0.0, 2.0),
         }
     }
@@ -342,7 +379,15 @@ pub struct TerrainProportions {
 
 impl Default for TerrainProportions {
     fn default() -> Self {
-        Self { flat: 0.0, rough: 0.0, smooth_slope: 0.1, rough_slope: 0.1, stairs_up: 0.35, stairs_down: 0.25, obstacles: 0.2 }
+        Self {
+            flat: 0.0,
+            rough: 0.0,
+            smooth_slope: 0.1,
+            rough_slope: 0.1,
+            stairs_up: 0.35,
+            stairs_down: 0.25,
+            obstacles: 0.2,
+        }
     }
 }
 
@@ -411,7 +456,10 @@ impl TaskConfig {
 
     /// The robot file, resolved against the task file's folder.
     pub fn robot_path(&self) -> PathBuf {
-        self.path.parent().unwrap_or(Path::new(".")).join(&self.robot)
+        self.path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&self.robot)
     }
 
     /// Policy step (s).
@@ -433,10 +481,18 @@ impl TaskConfig {
             return bad("env.decimation", "must be at least 1");
         }
         if !(e.episode_length_s > self.policy_dt()) {
-            return bad("env.episode_length_s", "must be longer than one policy step");
+            return bad(
+                "env.episode_length_s",
+                "must be longer than one policy step",
+            );
         }
         let c = &self.commands;
-        for (key, r) in [("commands.lin_vel_x", c.lin_vel_x), ("commands.lin_vel_y", c.lin_vel_y), ("commands.ang_vel_yaw", c.ang_vel_yaw), ("commands.heading", c.heading)] {
+        for (key, r) in [
+            ("commands.lin_vel_x", c.lin_vel_x),
+            ("commands.lin_vel_y", c.lin_vel_y),
+            ("commands.ang_vel_yaw", c.ang_vel_yaw),
+            ("commands.heading", c.heading),
+        ] {
             if !(r[0] <= r[1]) {
                 return bad(key, "range must be [low, high] with low <= high");
             }
@@ -451,7 +507,15 @@ impl TaskConfig {
         if d.model_variants == 0 {
             return bad("domain_rand.model_variants", "must be at least 1");
         }
-        for (key, r) in [("domain_rand.friction", &d.friction), ("domain_rand.added_mass", &d.added_mass), ("domain_rand.com_offset", &d.com_offset), ("domain_rand.motor_strength", &d.motor_strength), ("domain_rand.kp_scale", &d.kp_scale), ("domain_rand.kd_scale", &d.kd_scale), ("domain_rand.action_latency", &d.action_latency)] {
+        for (key, r) in [
+            ("domain_rand.friction", &d.friction),
+            ("domain_rand.added_mass", &d.added_mass),
+            ("domain_rand.com_offset", &d.com_offset),
+            ("domain_rand.motor_strength", &d.motor_strength),
+            ("domain_rand.kp_scale", &d.kp_scale),
+            ("domain_rand.kd_scale", &d.kd_scale),
+            ("domain_rand.action_latency", &d.action_latency),
+        ] {
             if !(r.range[0] <= r.range[1]) {
                 return bad(key, "range must be [low, high] with low <= high");
             }
@@ -460,7 +524,10 @@ impl TaskConfig {
             return bad("domain_rand.friction", "friction cannot be negative");
         }
         if d.action_latency.range[0] < 0.0 || d.action_latency.range[1] > 8.0 {
-            return bad("domain_rand.action_latency", "latency must lie within 0 to 8 policy steps");
+            return bad(
+                "domain_rand.action_latency",
+                "latency must lie within 0 to 8 policy steps",
+            );
         }
         if d.push.enabled && !(d.push.interval_s > 0.0) {
             return bad("domain_rand.push.interval_s", "must be positive");
@@ -471,12 +538,36 @@ impl TaskConfig {
                 return bad("terrain", "num_levels and num_cols must be at least 1");
             }
             if !(t.horizontal_scale > 0.0 && t.tile_size >= 10.0 * t.horizontal_scale) {
-                return bad("terrain.horizontal_scale", "must be positive and at most a tenth of tile_size");
+                return bad(
+                    "terrain.horizontal_scale",
+                    "must be positive and at most a tenth of tile_size",
+                );
             }
             let pr = &t.proportions;
-            let sum = pr.flat + pr.rough + pr.smooth_slope + pr.rough_slope + pr.stairs_up + pr.stairs_down + pr.obstacles;
-            if !(sum > 0.0) || [pr.flat, pr.rough, pr.smooth_slope, pr.rough_slope, pr.stairs_up, pr.stairs_down, pr.obstacles].iter().any(|x| *x < 0.0) {
-                return bad("terrain.proportions", "shares must be non-negative with a positive sum");
+            let sum = pr.flat
+                + pr.rough
+                + pr.smooth_slope
+                + pr.rough_slope
+                + pr.stairs_up
+                + pr.stairs_down
+                + pr.obstacles;
+            if !(sum > 0.0)
+                || [
+                    pr.flat,
+                    pr.rough,
+                    pr.smooth_slope,
+                    pr.rough_slope,
+                    pr.stairs_up,
+                    pr.stairs_down,
+                    pr.obstacles,
+                ]
+                .iter()
+                .any(|x| *x < 0.0)
+            {
+                return bad(
+                    "terrain.proportions",
+                    "shares must be non-negative with a positive sum",
+                );
             }
         }
         let o = &self.observations;

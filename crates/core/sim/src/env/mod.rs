@@ -62,7 +62,7 @@ pub struct StepOutput<'a> {
 pub struct LocomotionEnv {
     shared: Shared,
     slots: Vec<Slot>,
-    pool: rayon::ThreadPool,
+    pool: Arc<rayon::ThreadPool>,
     obs: Vec<f32>,
     privileged: Vec<f32>,
     rewards: Vec<f32>,
@@ -83,17 +83,35 @@ impl LocomotionEnv {
         let terrain = Terrain::new(&task.terrain);
         let robot = RobotModel::build(&task, &robot, &terrain)?;
         if robot.num_dof() > 64 {
-            return Err(SimError::invalid(&robot.robot.path, "joints", "at most 64 actuated joints are supported"));
+            return Err(SimError::invalid(
+                &robot.robot.path,
+                "joints",
+                "at most 64 actuated joints are supported",
+            ));
         }
         let variants = make_variants(&task, &robot)?;
         let layout = ObsLayout::new(&task, &robot);
-        let threads = if task.env.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { task.env.threads };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| SimError::invalid(&task.path, "env.threads", e.to_string()))?;
+        let threads = if task.env.threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            task.env.threads
+        };
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| SimError::invalid(&task.path, "env.threads", e.to_string()))?,
+        );
         let n = task.env.num_envs;
-        let shared = Shared { task, robot, terrain, variants, layout, reward: None, term_names: Vec::new() };
+        let shared = Shared {
+            task,
+            robot,
+            terrain,
+            variants,
+            layout,
+            reward: None,
+            term_names: Vec::new(),
+        };
         let mut env = Self {
             slots: Vec::new(),
             pool,
@@ -114,17 +132,29 @@ impl LocomotionEnv {
         let shared = &self.shared;
         let n = shared.task.env.num_envs;
         let terrain = &shared.terrain;
-        let max_init = shared.task.terrain.max_init_level.min(terrain.num_levels.saturating_sub(1));
+        let max_init = shared
+            .task
+            .terrain
+            .max_init_level
+            .min(terrain.num_levels.saturating_sub(1));
         let mut rng = Rng::new(shared.task.env.seed, 0);
         let placements: Vec<(usize, usize)> = (0..n)
             .map(|i| {
                 let col = i * terrain.num_cols / n.max(1);
-                let level = if terrain.is_grid() { rng.below(max_init + 1) } else { 0 };
+                let level = if terrain.is_grid() {
+                    rng.below(max_init + 1)
+                } else {
+                    0
+                };
                 (level, col)
             })
             .collect();
         let slots = self.pool.install(|| {
-            placements.par_iter().enumerate().map(|(i, &(level, col))| Slot::new(i, shared, level, col)).collect::<Vec<_>>()
+            placements
+                .par_iter()
+                .enumerate()
+                .map(|(i, &(level, col))| Slot::new(i, shared, level, col))
+                .collect::<Vec<_>>()
         });
         self.slots = slots;
         self.gather();
@@ -142,12 +172,41 @@ impl LocomotionEnv {
     /// Advances every env by one policy step; `actions` is `num_envs x num_actions`, row-major.
     pub fn step(&mut self, actions: &[f32]) -> StepOutput<'_> {
         let na = self.num_actions();
-        assert_eq!(actions.len(), self.num_envs() * na, "actions must be num_envs x num_actions");
+        assert_eq!(
+            actions.len(),
+            self.num_envs() * na,
+            "actions must be num_envs x num_actions"
+        );
+        let (no, np) = (
+            self.shared.layout.num_obs(),
+            self.shared.layout.num_privileged(),
+        );
         let shared = &self.shared;
-        self.pool.install(|| {
-            self.slots.par_iter_mut().zip(actions.par_chunks(na)).for_each(|(slot, a)| slot.step(shared, a));
-        });
-        self.gather();
+        // Each env writes its observations straight into its rows of the output, in the parallel part.
+        let work = |((slot, a), (o, p)): ((&mut Slot, &[f32]), (&mut [f32], &mut [f32]))| {
+            slot.step(shared, a);
+            o.copy_from_slice(&slot.obs);
+            p.copy_from_slice(&slot.privileged);
+        };
+        if self.pool.current_num_threads() == 1 {
+            // On one thread, step here: handing the work to a pool thread costs two thread wake-ups
+            // per step, which on a VM is a measurable share of a small batch.
+            self.slots
+                .iter_mut()
+                .zip(actions.chunks(na))
+                .zip(self.obs.chunks_mut(no).zip(self.privileged.chunks_mut(np)))
+                .for_each(work);
+        } else {
+            let (slots, obs, privileged) = (&mut self.slots, &mut self.obs, &mut self.privileged);
+            self.pool.install(|| {
+                slots
+                    .par_iter_mut()
+                    .zip(actions.par_chunks(na))
+                    .zip(obs.par_chunks_mut(no).zip(privileged.par_chunks_mut(np)))
+                    .for_each(work);
+            });
+        }
+        self.gather_scalars();
         self.output()
     }
 
@@ -163,13 +222,21 @@ impl LocomotionEnv {
         }
     }
 
+    /// Copies every env's observations into the output buffers (after construction).
     fn gather(&mut self) {
         let no = self.shared.layout.num_obs();
         let np = self.shared.layout.num_privileged();
-        self.finished.clear();
-        for (i, s) in self.slots.iter_mut().enumerate() {
+        for (i, s) in self.slots.iter().enumerate() {
             self.obs[i * no..(i + 1) * no].copy_from_slice(&s.obs);
             self.privileged[i * np..(i + 1) * np].copy_from_slice(&s.privileged);
+        }
+        self.gather_scalars();
+    }
+
+    /// Collects rewards, done flags and finished episodes.
+    fn gather_scalars(&mut self) {
+        self.finished.clear();
+        for (i, s) in self.slots.iter_mut().enumerate() {
             self.rewards[i] = s.reward;
             self.dones[i] = s.done;
             self.time_outs[i] = s.time_out;
@@ -234,6 +301,18 @@ impl LocomotionEnv {
         &self.shared.variants
     }
 
+    /// CPU seconds spent inside `mj_step`, summed over envs, since the env was built or rebuilt.
+    /// Against wall time this gives the physics share of stepping (the rest is env overhead).
+    pub fn physics_seconds(&self) -> f64 {
+        self.slots.iter().map(|s| s.physics_ns).sum::<u64>() as f64 * 1e-9
+    }
+
+    /// The env's thread pool. Running a whole loop inside `pool().install(..)` keeps the caller on a
+    /// pool thread, so each step starts without waking a sleeping thread from outside the pool.
+    pub fn pool(&self) -> Arc<rayon::ThreadPool> {
+        self.pool.clone()
+    }
+
     /// Worker threads used for stepping.
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
@@ -249,13 +328,27 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
     let mut out = Vec::with_capacity(count);
     for _ in 0..count {
         let mut m = (*robot.model).clone();
-        let draw = |r: &mut Rng, x: &crate::config::Randomize, off: f64| if x.enabled { r.uniform(x.range[0] as f32, x.range[1] as f32) as f64 } else { off };
+        let draw = |r: &mut Rng, x: &crate::config::Randomize, off: f64| {
+            if x.enabled {
+                r.uniform(x.range[0] as f32, x.range[1] as f32) as f64
+            } else {
+                off
+            }
+        };
         let friction = draw(&mut rng, &dr.friction, task.terrain.friction);
         let added_mass = draw(&mut rng, &dr.added_mass, 0.0);
-        let com_offset = [draw(&mut rng, &dr.com_offset, 0.0), draw(&mut rng, &dr.com_offset, 0.0), draw(&mut rng, &dr.com_offset, 0.0)];
+        let com_offset = [
+            draw(&mut rng, &dr.com_offset, 0.0),
+            draw(&mut rng, &dr.com_offset, 0.0),
+            draw(&mut rng, &dr.com_offset, 0.0),
+        ];
         if dr.friction.enabled {
             let fr = m.geom_friction_mut();
-            for &g in robot.robot_geoms.iter().chain(std::iter::once(&robot.ground_geom)) {
+            for &g in robot
+                .robot_geoms
+                .iter()
+                .chain(std::iter::once(&robot.ground_geom))
+            {
                 fr[g][0] = friction;
             }
         }
@@ -265,7 +358,9 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
             let new_mass = (mass + added_mass).max(0.1 * mass);
             let ratio = new_mass / mass;
             m.body_mass_mut()[base] = new_mass;
-            m.body_inertia_mut()[base].iter_mut().for_each(|x| *x *= ratio);
+            m.body_inertia_mut()[base]
+                .iter_mut()
+                .for_each(|x| *x *= ratio);
         }
         for k in 0..3 {
             m.body_ipos_mut()[base][k] += com_offset[k];
@@ -275,7 +370,77 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
             d.set_const();
         }
         let total_mass = robot.total_mass + (m.body_mass()[base] - mass);
-        out.push(ModelVariant { model: Arc::new(m), friction, added_mass, com_offset, total_mass });
+        out.push(ModelVariant {
+            model: Arc::new(m),
+            friction,
+            added_mass,
+            com_offset,
+            total_mass,
+        });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rough_env() -> LocomotionEnv {
+        let root =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../tasks/pointfoot_rough.toml");
+        let (mut t, r) = TaskConfig::load(&root).expect("shipped task");
+        t.env.num_envs = 4;
+        t.env.threads = 1;
+        t.terrain.max_init_level = 2;
+        LocomotionEnv::new(t, r).expect("env builds")
+    }
+
+    #[test]
+    fn walking_past_half_a_tile_promotes_and_walking_too_little_demotes() {
+        let mut env = rough_env();
+        let shared = &env.shared;
+        let slot = &mut env.slots[0];
+        slot.level = 2;
+        let origin = shared.terrain.origin(2, slot.col);
+        // Walked 5 m on an 8 m tile: up one level.
+        slot.state.base_pos = [(origin[0] + 5.0) as f32, origin[1] as f32, 0.6];
+        slot.state.episode_step = 100;
+        slot.reset(shared);
+        assert_eq!(slot.level, 3);
+        // Commanded 1 m/s for a 20 s episode but moved 0.5 m: down one level.
+        let origin = shared.terrain.origin(3, slot.col);
+        slot.state.base_pos = [(origin[0] + 0.5) as f32, origin[1] as f32, 0.6];
+        slot.state.episode_step = 100;
+        slot.commands = [1.0, 0.0, 0.0, 0.0];
+        slot.reset(shared);
+        assert_eq!(slot.level, 2);
+        // Solving the last level sends the env to a random level.
+        let last = shared.terrain.num_levels - 1;
+        slot.level = last;
+        let origin = shared.terrain.origin(last, slot.col);
+        slot.state.base_pos = [(origin[0] + 6.0) as f32, origin[1] as f32, 0.6];
+        slot.state.episode_step = 100;
+        slot.reset(shared);
+        assert!(slot.level < shared.terrain.num_levels);
+        // The robot spawns on its new tile, above the ground there.
+        let o = shared.terrain.origin(slot.level, slot.col);
+        let p = slot.state.base_pos;
+        assert!(
+            (p[0] as f64 - o[0]).abs() <= 1.0 + 1e-3 && (p[1] as f64 - o[1]).abs() <= 1.0 + 1e-3
+        );
+        assert!(
+            slot.state.base_height > 0.55,
+            "spawned {} above ground",
+            slot.state.base_height
+        );
+    }
+
+    #[test]
+    fn envs_spread_over_columns_and_start_below_max_init_level() {
+        let env = rough_env();
+        let cols: Vec<usize> = env.slots.iter().map(|s| s.col).collect();
+        assert_eq!(cols, vec![0, 2, 5, 7]);
+        assert!(env.slots.iter().all(|s| s.level <= 2));
+        assert!(env.mean_terrain_level() <= 2.0);
+    }
 }

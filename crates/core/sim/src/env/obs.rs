@@ -30,23 +30,52 @@ impl ObsLayout {
         let xyz = ["x", "y", "z"];
         if o.base_lin_vel {
             for a in xyz {
-                push(&mut policy, &mut noise, format!("base_lin_vel_{a}"), nz.lin_vel * s.lin_vel);
+                push(
+                    &mut policy,
+                    &mut noise,
+                    format!("base_lin_vel_{a}"),
+                    nz.lin_vel * s.lin_vel,
+                );
             }
         }
         for a in xyz {
-            push(&mut policy, &mut noise, format!("base_ang_vel_{a}"), nz.ang_vel * s.ang_vel);
+            push(
+                &mut policy,
+                &mut noise,
+                format!("base_ang_vel_{a}"),
+                nz.ang_vel * s.ang_vel,
+            );
         }
         for a in xyz {
-            push(&mut policy, &mut noise, format!("projected_gravity_{a}"), nz.gravity);
+            push(
+                &mut policy,
+                &mut noise,
+                format!("projected_gravity_{a}"),
+                nz.gravity,
+            );
         }
-        for c in ["command_lin_vel_x", "command_lin_vel_y", "command_ang_vel_yaw"] {
+        for c in [
+            "command_lin_vel_x",
+            "command_lin_vel_y",
+            "command_ang_vel_yaw",
+        ] {
             push(&mut policy, &mut noise, c.to_string(), 0.0);
         }
         for j in &robot.joints {
-            push(&mut policy, &mut noise, format!("dof_pos_{}", j.name), nz.dof_pos * s.dof_pos);
+            push(
+                &mut policy,
+                &mut noise,
+                format!("dof_pos_{}", j.name),
+                nz.dof_pos * s.dof_pos,
+            );
         }
         for j in &robot.joints {
-            push(&mut policy, &mut noise, format!("dof_vel_{}", j.name), nz.dof_vel * s.dof_vel);
+            push(
+                &mut policy,
+                &mut noise,
+                format!("dof_vel_{}", j.name),
+                nz.dof_vel * s.dof_vel,
+            );
         }
         for j in &robot.joints {
             push(&mut policy, &mut noise, format!("action_{}", j.name), 0.0);
@@ -73,7 +102,11 @@ impl ObsLayout {
             }
         }
         privileged.extend(["friction", "added_mass", "motor_strength"].map(String::from));
-        Self { policy, privileged, noise }
+        Self {
+            policy,
+            privileged,
+            noise,
+        }
     }
 
     /// Length of the policy observation.

@@ -1,12 +1,27 @@
 //! One environment: its MjData, random stream, buffers and episode bookkeeping. Everything here
 //! runs inside the parallel loop and touches nothing but its own slot and read-only shared data.
-use super::stats::{EpisodeStats, Termination};
 use super::Shared;
+use super::stats::{EpisodeStats, Termination};
 use crate::math::{quat_rotate, quat_rotate_inverse, quat_to_euler, wrap_angle, yaw_quat};
 use crate::rng::Rng;
 use anybipe_state::State;
 use mujoco_rs::prelude::*;
 use std::sync::Arc;
+
+/// Count of MuJoCo's instability warnings (bad qpos, qvel, qacc or ctrl) so far.
+fn instability_warnings(data: &MjData<Arc<MjModel>>) -> i64 {
+    use mujoco_rs::mujoco_c::mjtWarning::*;
+    let w = data.warning();
+    [
+        mjWARN_BADQPOS,
+        mjWARN_BADQVEL,
+        mjWARN_BADQACC,
+        mjWARN_BADCTRL,
+    ]
+    .iter()
+    .map(|k| w[*k as usize].number as i64)
+    .sum()
+}
 
 /// Per-env randomised drive parameters, drawn at every reset.
 #[derive(Debug, Clone)]
@@ -36,7 +51,7 @@ pub(crate) struct Slot {
     pub level: usize,
     pub col: usize,
     origin: [f64; 3],
-    commands: [f64; 4],
+    pub commands: [f64; 4],
     drive: Drive,
     /// Last actions, newest first; index = latency.
     history: Vec<Vec<f32>>,
@@ -44,6 +59,10 @@ pub(crate) struct Slot {
     body_forces: Vec<[f64; 3]>,
     pushes: u32,
     last_contacts: Vec<bool>,
+    /// Time spent inside `mj_step` since the env was built (ns): the physics share of a step.
+    pub physics_ns: u64,
+    /// Scratch for the height samples of the critic observation.
+    heights: Vec<f32>,
 }
 
 impl Slot {
@@ -70,12 +89,23 @@ impl Slot {
             col,
             origin: shared.terrain.origin(level, col),
             commands: [0.0; 4],
-            drive: Drive { kp_scale: 1.0, kd_scale: 1.0, motor_strength: 1.0, latency: 0 },
+            drive: Drive {
+                kp_scale: 1.0,
+                kd_scale: 1.0,
+                motor_strength: 1.0,
+                latency: 0,
+            },
             history: vec![vec![0.0; n]; 3],
             targets: vec![0.0; n],
             body_forces: vec![[0.0; 3]; shared.robot.model.ffi().nbody as usize],
             pushes: 0,
             last_contacts: vec![false; r.feet.len()],
+            physics_ns: 0,
+            heights: vec![
+                0.0;
+                shared.task.observations.measured_points_x.len()
+                    * shared.task.observations.measured_points_y.len()
+            ],
         };
         let st = &mut slot.state;
         st.dt = shared.task.policy_dt() as f32;
@@ -108,15 +138,20 @@ impl Slot {
         for ((t, j), a) in self.targets.iter_mut().zip(&robot.joints).zip(applied) {
             *t = j.default + robot.action_scale * *a as f64;
         }
-        let mut finite = true;
+        let time0 = self.data.time();
+        let warnings0 = instability_warnings(&self.data);
         for _ in 0..task.env.decimation {
             self.apply_pd(shared);
+            let t0 = std::time::Instant::now();
             self.data.step();
-            if !self.data.qpos().iter().all(|x| x.is_finite()) {
-                finite = false;
-                break;
-            }
+            self.physics_ns += t0.elapsed().as_nanos() as u64;
         }
+        // MuJoCo handles a diverged simulation itself: it resets the data (which rewinds its clock) or
+        // drops a huge control, and counts a warning. Either means this step's physics is not valid.
+        let expected = time0 + task.env.decimation as f64 * task.env.sim_dt;
+        let finite = (self.data.time() - expected).abs() < 0.5 * task.env.sim_dt
+            && instability_warnings(&self.data) == warnings0
+            && self.data.qpos().iter().all(|x| x.is_finite());
         self.post_physics(shared, finite);
     }
 
@@ -125,7 +160,9 @@ impl Slot {
         let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
         let mut taus = [0.0f64; 64];
         for (i, (j, t)) in shared.robot.joints.iter().zip(&self.targets).enumerate() {
-            let tau = d.motor_strength * (j.kp * d.kp_scale * (t - qpos[j.qpos_adr]) - j.kd * d.kd_scale * qvel[j.dof_adr]);
+            let tau = d.motor_strength
+                * (j.kp * d.kp_scale * (t - qpos[j.qpos_adr])
+                    - j.kd * d.kd_scale * qvel[j.dof_adr]);
             taus[i] = tau.clamp(-j.torque_limit, j.torque_limit);
         }
         let ctrl = self.data.ctrl_mut();
@@ -151,7 +188,10 @@ impl Slot {
         let push = &task.domain_rand.push;
         if push.enabled && step % every(push.interval_s) == 0 {
             let m = push.max_vel_xy as f32;
-            let (vx, vy) = (self.rng.uniform(-m, m) as f64, self.rng.uniform(-m, m) as f64);
+            let (vx, vy) = (
+                self.rng.uniform(-m, m) as f64,
+                self.rng.uniform(-m, m) as f64,
+            );
             let adr = robot.base_dof_adr;
             let qvel = self.data.qvel_mut();
             qvel[adr] = vx;
@@ -243,7 +283,10 @@ impl Slot {
                 world[k] = fr[k] * local[0] + fr[3 + k] * local[1] + fr[6 + k] * local[2];
             }
             // The contact force acts from geom1 on geom2 along the frame's normal.
-            let (b1, b2) = (geom_body[con.geom1 as usize] as usize, geom_body[con.geom2 as usize] as usize);
+            let (b1, b2) = (
+                geom_body[con.geom1 as usize] as usize,
+                geom_body[con.geom2 as usize] as usize,
+            );
             for k in 0..3 {
                 self.body_forces[b2][k] += world[k];
                 self.body_forces[b1][k] -= world[k];
@@ -284,7 +327,11 @@ impl Slot {
         }
         st.commands = self.commands.map(|x| x as f32);
         st.terrain_level = self.level as f32;
-        st.gait_phase = if shared.task.observations.gait_clock { (st.episode_time / st.gait_period).fract() } else { 0.0 };
+        st.gait_phase = if shared.task.observations.gait_clock {
+            (st.episode_time / st.gait_period).fract()
+        } else {
+            0.0
+        };
     }
 
     fn check_termination(&self, shared: &Shared, finite: bool) -> Option<Termination> {
@@ -296,7 +343,11 @@ impl Slot {
         for &body in &shared.robot.terminate_bodies {
             let f = self.body_forces[body];
             if (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() > t.contact_force_threshold {
-                let name = shared.robot.model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("?");
+                let name = shared
+                    .robot
+                    .model
+                    .id_to_name(MjtObjBase::mjOBJ_BODY, body)
+                    .unwrap_or("?");
                 return Some(Termination::Contact(name.to_string()));
             }
         }
@@ -317,7 +368,12 @@ impl Slot {
         let c = &shared.task.commands;
         let r = &mut self.rng;
         let u = |r: &mut Rng, range: [f64; 2]| r.uniform(range[0] as f32, range[1] as f32) as f64;
-        let mut cmd = [u(r, c.lin_vel_x), u(r, c.lin_vel_y), u(r, c.ang_vel_yaw), u(r, c.heading)];
+        let mut cmd = [
+            u(r, c.lin_vel_x),
+            u(r, c.lin_vel_y),
+            u(r, c.ang_vel_yaw),
+            u(r, c.heading),
+        ];
         if (cmd[0] * cmd[0] + cmd[1] * cmd[1]).sqrt() < c.zero_threshold {
             cmd[0] = 0.0;
             cmd[1] = 0.0;
@@ -334,7 +390,8 @@ impl Slot {
         let c = &shared.task.commands;
         if c.heading_command {
             let yaw = self.state.base_euler[2] as f64;
-            self.commands[2] = (0.5 * wrap_angle(self.commands[3] - yaw)).clamp(c.ang_vel_yaw[0], c.ang_vel_yaw[1]);
+            self.commands[2] = (0.5 * wrap_angle(self.commands[3] - yaw))
+                .clamp(c.ang_vel_yaw[0], c.ang_vel_yaw[1]);
             self.state.commands[2] = self.commands[2] as f32;
         }
     }
@@ -348,7 +405,8 @@ impl Slot {
             let dx = self.state.base_pos[0] as f64 - self.origin[0];
             let dy = self.state.base_pos[1] as f64 - self.origin[1];
             let distance = (dx * dx + dy * dy).sqrt();
-            let cmd = (self.commands[0] * self.commands[0] + self.commands[1] * self.commands[1]).sqrt();
+            let cmd =
+                (self.commands[0] * self.commands[0] + self.commands[1] * self.commands[1]).sqrt();
             let up = distance > terrain.tile_size / 2.0;
             let down = !up && distance < cmd * task.env.episode_length_s * 0.5;
             if up {
@@ -371,18 +429,40 @@ impl Slot {
         self.data.reset();
         let init = &task.init_state;
         let r = &mut self.rng;
-        let noise = |r: &mut Rng, amp: f64| if amp > 0.0 { r.uniform(-amp as f32, amp as f32) as f64 } else { 0.0 };
+        let noise = |r: &mut Rng, amp: f64| {
+            if amp > 0.0 {
+                r.uniform(-amp as f32, amp as f32) as f64
+            } else {
+                0.0
+            }
+        };
         let x = self.origin[0] + noise(r, init.base_xy_noise);
         let y = self.origin[1] + noise(r, init.base_xy_noise);
         let ground = terrain.max_height_near(x, y, 0.3);
-        let yaw = if init.random_yaw { r.uniform(-std::f32::consts::PI, std::f32::consts::PI) as f64 } else { 0.0 };
+        let yaw = if init.random_yaw {
+            r.uniform(-std::f32::consts::PI, std::f32::consts::PI) as f64
+        } else {
+            0.0
+        };
         let quat = yaw_quat(yaw);
         let b = robot.base_qpos_adr;
         let v = robot.base_dof_adr;
         let z = ground + robot.robot.nominal_base_height + init.spawn_clearance;
-        let lin = [noise(r, init.base_vel_noise), noise(r, init.base_vel_noise), noise(r, init.base_vel_noise)];
-        let ang = [noise(r, init.base_vel_noise), noise(r, init.base_vel_noise), noise(r, init.base_vel_noise)];
-        let dof_noise: Vec<(f64, f64)> = robot.joints.iter().map(|_| (noise(r, init.dof_pos_noise), noise(r, init.dof_vel_noise))).collect();
+        let lin = [
+            noise(r, init.base_vel_noise),
+            noise(r, init.base_vel_noise),
+            noise(r, init.base_vel_noise),
+        ];
+        let ang = [
+            noise(r, init.base_vel_noise),
+            noise(r, init.base_vel_noise),
+            noise(r, init.base_vel_noise),
+        ];
+        let dof_noise: Vec<(f64, f64)> = robot
+            .joints
+            .iter()
+            .map(|_| (noise(r, init.dof_pos_noise), noise(r, init.dof_vel_noise)))
+            .collect();
         {
             let qpos = self.data.qpos_mut();
             qpos[b..b + 3].copy_from_slice(&[x, y, z]);
@@ -404,13 +484,22 @@ impl Slot {
         }
         self.data.forward();
         let dr = &task.domain_rand;
-        let draw = |r: &mut Rng, x: &crate::config::Randomize| if x.enabled { r.uniform(x.range[0] as f32, x.range[1] as f32) as f64 } else { 1.0 };
+        let draw = |r: &mut Rng, x: &crate::config::Randomize| {
+            if x.enabled {
+                r.uniform(x.range[0] as f32, x.range[1] as f32) as f64
+            } else {
+                1.0
+            }
+        };
         self.drive = Drive {
             kp_scale: draw(r, &dr.kp_scale),
             kd_scale: draw(r, &dr.kd_scale),
             motor_strength: draw(r, &dr.motor_strength),
             latency: if dr.action_latency.enabled {
-                let (lo, hi) = (dr.action_latency.range[0].round() as usize, dr.action_latency.range[1].round() as usize);
+                let (lo, hi) = (
+                    dr.action_latency.range[0].round() as usize,
+                    dr.action_latency.range[1].round() as usize,
+                );
                 lo + r.below(hi - lo + 1)
             } else {
                 0
@@ -476,13 +565,19 @@ impl Slot {
             put(phase.cos());
         }
         if o.height_samples && shared.terrain.is_grid() {
-            let (sy, cy) = (st.base_euler[2] as f64).sin_cos();
-            let (bx, by, bz) = (st.base_pos[0] as f64, st.base_pos[1] as f64, st.base_pos[2] as f64);
-            for &px in &o.measured_points_x {
-                for &py in &o.measured_points_y {
-                    let h = shared.terrain.height_at(bx + cy * px - sy * py, by + sy * px + cy * py);
-                    put(((bz - 0.5 - h).clamp(-1.0, 1.0) * s.height_measurements) as f32);
-                }
+            let (bx, by, bz) = (st.base_pos[0] as f64, st.base_pos[1] as f64, st.base_pos[2]);
+            let heights = &mut self.heights;
+            shared.terrain.sample_grid(
+                bx,
+                by,
+                st.base_euler[2] as f64,
+                &o.measured_points_x,
+                &o.measured_points_y,
+                heights,
+            );
+            let scale = s.height_measurements as f32;
+            for h in heights.iter() {
+                put((bz - 0.5 - h).clamp(-1.0, 1.0) * scale);
             }
         }
         for f in &st.feet_contact_forces {
@@ -500,7 +595,11 @@ impl Slot {
         let start = if o.base_lin_vel { 0 } else { 3 };
         let src = &self.privileged[start..start + self.obs.len()];
         for ((dst, x), amp) in self.obs.iter_mut().zip(src).zip(&shared.layout.noise) {
-            let n = if *amp > 0.0 { self.rng.symmetric() * amp } else { 0.0 };
+            let n = if *amp > 0.0 {
+                self.rng.symmetric() * amp
+            } else {
+                0.0
+            };
             *dst = (x + n).clamp(-clip, clip);
         }
     }

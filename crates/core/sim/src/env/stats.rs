@@ -11,7 +11,7 @@ pub enum Termination {
     Orientation,
     /// The base dropped below `terminations.min_base_height`.
     BaseHeight,
-    /// The simulation produced NaN or infinity.
+    /// The simulation became unstable (NaN, infinity or a huge value that MuJoCo rejected).
     NonFinite,
 }
 

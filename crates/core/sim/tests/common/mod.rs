@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 
 /// The repository root.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..").canonicalize().expect("repo root")
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../..")
+        .canonicalize()
+        .expect("repo root")
 }
 
 /// A shipped task file.
@@ -28,7 +31,9 @@ pub fn write_task(dir: &Path, robot: &Path, extra: &str) -> PathBuf {
 
 /// Like [`write_task`] with several snippets.
 pub fn write_task_merged(dir: &Path, robot: &Path, snippets: &[&str]) -> PathBuf {
-    let mut doc: toml::Table = format!("name = \"test\"\nrobot = \"{}\"\n", robot.display()).parse().expect("valid head");
+    let mut doc: toml::Table = format!("name = \"test\"\nrobot = \"{}\"\n", robot.display())
+        .parse()
+        .expect("valid head");
     for s in snippets {
         let table: toml::Table = s.parse().expect("valid test snippet");
         merge(&mut doc, table);
