@@ -27,12 +27,22 @@ enum Command {
     },
 }
 
+/// Heading of `docs/state_catalog.md`, which is exactly this command's output.
+const CATALOG_HEADER: &str = "# State catalog: the variables a reward function reads
+
+Generated from the doc comments of `crates/core/state/src/state.rs` by
+`cargo run -p anybipe -- catalog > docs/state_catalog.md`; a test fails when this file is stale.
+A reward term is `pub fn <term>(s: &State) -> f32` and reads these as `s.<name>`.
+Joint-indexed vectors follow the robot file's `joints` order; foot-indexed ones its `feet` order.
+
+";
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Sim(args) => simulate::run(args),
         Command::Catalog => {
-            print!("{}", anybipe_state::reference_table());
+            print!("{CATALOG_HEADER}{}", anybipe_state::reference_table());
             Ok(())
         }
         Command::Check { task } => simulate::check(&task),

@@ -112,6 +112,9 @@ pub struct State {
     /// Duration of each foot's last completed swing (its air time when it last touched down).
     /// unit: s | frame: - | shape: [num_feet]
     pub feet_last_air_time: Vec<f32>,
+    /// Peak height above the terrain of each foot's last completed swing.
+    /// unit: m | frame: world | shape: [num_feet]
+    pub feet_last_swing_height: Vec<f32>,
     /// Time each foot has been in contact so far (0 while in the air).
     /// unit: s | frame: - | shape: [num_feet]
     pub feet_contact_time: Vec<f32>,
@@ -163,6 +166,7 @@ impl State {
             feet_contact_forces: vec![[0.0; 3]; num_feet],
             feet_air_time: vec![0.0; num_feet],
             feet_last_air_time: vec![0.0; num_feet],
+            feet_last_swing_height: vec![0.0; num_feet],
             feet_contact_time: vec![0.0; num_feet],
             body_contact: vec![false; num_bodies],
             body_contact_forces: vec![0.0; num_bodies],

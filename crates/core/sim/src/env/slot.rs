@@ -59,6 +59,8 @@ pub(crate) struct Slot {
     body_forces: Vec<[f64; 3]>,
     pushes: u32,
     last_contacts: Vec<bool>,
+    /// Highest foot height of the current swing, per foot.
+    swing_peak: Vec<f32>,
     /// Time spent inside `mj_step` since the env was built (ns): the physics share of a step.
     pub physics_ns: u64,
     /// Scratch for the height samples of the critic observation.
@@ -100,6 +102,7 @@ impl Slot {
             body_forces: vec![[0.0; 3]; shared.robot.model.ffi().nbody as usize],
             pushes: 0,
             last_contacts: vec![false; r.feet.len()],
+            swing_peak: vec![0.0; r.feet.len()],
             physics_ns: 0,
             heights: vec![
                 0.0;
@@ -310,11 +313,14 @@ impl Slot {
             st.feet_contact[i] = contact;
             if st.feet_first_contact[i] {
                 st.feet_last_air_time[i] = st.feet_air_time[i] + dt;
+                st.feet_last_swing_height[i] = self.swing_peak[i];
             }
             if filtered {
+                self.swing_peak[i] = 0.0;
                 st.feet_air_time[i] = 0.0;
                 st.feet_contact_time[i] += dt;
             } else {
+                self.swing_peak[i] = self.swing_peak[i].max(st.feet_height[i]);
                 st.feet_air_time[i] += dt;
                 st.feet_contact_time[i] = 0.0;
             }
@@ -512,12 +518,14 @@ impl Slot {
         self.episode_reward = 0.0;
         self.pushes = 0;
         self.last_contacts.iter_mut().for_each(|x| *x = false);
+        self.swing_peak.iter_mut().for_each(|x| *x = 0.0);
         let st = &mut self.state;
         st.episode_step = 0;
         st.episode_time = 0.0;
         st.actions.iter_mut().for_each(|x| *x = 0.0);
         st.feet_air_time.iter_mut().for_each(|x| *x = 0.0);
         st.feet_last_air_time.iter_mut().for_each(|x| *x = 0.0);
+        st.feet_last_swing_height.iter_mut().for_each(|x| *x = 0.0);
         st.feet_contact_time.iter_mut().for_each(|x| *x = 0.0);
         st.feet_first_contact.iter_mut().for_each(|x| *x = false);
         st.total_mass = shared.variants[self.variant].total_mass as f32;
