@@ -1,5 +1,6 @@
 //! Simulation and robots: robot and task files, MuJoCo model building (MJCF or URDF), terrains, and
 //! the parallel locomotion environment that Module 2 trains in and Module 3 evaluates in.
+pub mod codec;
 pub mod config;
 pub mod env;
 pub mod error;

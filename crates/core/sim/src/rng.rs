@@ -23,6 +23,16 @@ impl Rng {
         }
     }
 
+    /// The generator's internal state, for snapshots.
+    pub fn to_state(&self) -> [u64; 4] {
+        self.s
+    }
+
+    /// A generator continuing from a saved state.
+    pub fn from_state(s: [u64; 4]) -> Self {
+        Self { s }
+    }
+
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         let s = &mut self.s;

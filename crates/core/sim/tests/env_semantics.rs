@@ -387,3 +387,37 @@ fn diverging_physics_ends_the_episode_as_non_finite() {
         "{causes:?}"
     );
 }
+
+#[test]
+fn a_restored_snapshot_continues_bit_for_bit() {
+    struct Alive;
+    impl RewardFn for Alive {
+        fn term_names(&self) -> Vec<String> {
+            vec!["alive".into(), "air".into()]
+        }
+        fn evaluate(&self, s: &State, out: &mut [f32]) {
+            out[0] = 1.0;
+            out[1] = s.feet_last_air_time.iter().sum();
+        }
+    }
+    let mut a = noisy_env(1, 5);
+    a.set_reward(Some(Arc::new(Alive)));
+    run(&mut a, 37, 1);
+    let snap = a.snapshot();
+    let states: Vec<State> = (0..a.num_envs()).map(|i| a.state(i).clone()).collect();
+    let tail_a = run(&mut a, 40, 2);
+    // Another env of the same task, driven elsewhere first, then restored.
+    let mut b = noisy_env(1, 5);
+    b.set_reward(Some(Arc::new(Alive)));
+    run(&mut b, 11, 9);
+    b.restore(&snap).expect("snapshot restores");
+    for (i, s) in states.iter().enumerate() {
+        assert_eq!(b.state(i), s, "state catalog of env {i} restored");
+    }
+    let tail_b = run(&mut b, 40, 2);
+    assert_eq!(tail_a, tail_b);
+    // A snapshot of another batch size is refused with a clear message.
+    let mut c = quiet_env("pointfoot", "", "snap_other");
+    let err = c.restore(&snap).unwrap_err().to_string();
+    assert!(err.contains("envs"), "{err}");
+}

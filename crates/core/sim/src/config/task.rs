@@ -40,6 +40,9 @@ pub struct TaskConfig {
     /// Terrain.
     #[serde(default)]
     pub terrain: TerrainConfig,
+    /// Training settings, owned and checked by the training module (`anybipe-train`).
+    #[serde(default)]
+    pub train: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,

@@ -8,6 +8,7 @@ mod stats;
 pub use obs::ObsLayout;
 pub use stats::{EpisodeStats, Termination};
 
+use crate::codec::{CodecError, Reader, Writer};
 use crate::config::{RobotConfig, TaskConfig};
 use crate::error::{Result, SimError};
 use crate::model::RobotModel;
@@ -20,6 +21,9 @@ use rayon::prelude::*;
 use slot::Slot;
 use std::path::Path;
 use std::sync::Arc;
+
+/// Version tag of env snapshots.
+const SNAPSHOT_MAGIC: &str = "anybipe-env-snapshot-1";
 
 /// One randomised copy of the model, with what was drawn for it.
 #[derive(Debug, Clone)]
@@ -40,6 +44,8 @@ pub(crate) struct Shared {
     pub layout: ObsLayout,
     pub reward: Option<Arc<dyn RewardFn>>,
     pub term_names: Vec<String>,
+    pub monitor: Option<Arc<dyn RewardFn>>,
+    pub monitor_names: Vec<String>,
 }
 
 /// What one call of [`LocomotionEnv::step`] produced, borrowed from the env's buffers.
@@ -111,6 +117,8 @@ impl LocomotionEnv {
             layout,
             reward: None,
             term_names: Vec::new(),
+            monitor: None,
+            monitor_names: Vec::new(),
         };
         let mut env = Self {
             slots: Vec::new(),
@@ -167,6 +175,52 @@ impl LocomotionEnv {
         self.shared.term_names = reward.as_ref().map(|r| r.term_names()).unwrap_or_default();
         self.shared.reward = reward;
         self.rebuild_slots();
+    }
+
+    /// Installs monitor terms: evaluated every step and summed per episode (`EpisodeStats::monitor_sums`)
+    /// but never added to the reward. All envs are reset.
+    pub fn set_monitor(&mut self, monitor: Option<Arc<dyn RewardFn>>) {
+        self.shared.monitor_names = monitor.as_ref().map(|r| r.term_names()).unwrap_or_default();
+        self.shared.monitor = monitor;
+        self.rebuild_slots();
+    }
+
+    /// Everything needed to continue this batch bit for bit (MuJoCo states, random streams, episode
+    /// bookkeeping). The task, reward and monitor are not included: restore into an env built alike.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.put(&SNAPSHOT_MAGIC.to_string()).put(&self.slots.len());
+        for s in &self.slots {
+            s.snapshot(&mut w);
+        }
+        w.bytes
+    }
+
+    /// Restores a [`LocomotionEnv::snapshot`] of an env built from the same task, reward and monitor.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), CodecError> {
+        let mut r = Reader::new(bytes);
+        let magic: String = r.get()?;
+        let n: usize = r.get()?;
+        if magic != SNAPSHOT_MAGIC || n != self.slots.len() {
+            return Err(CodecError(format!("snapshot of {n} envs ({magic}), this env has {} ({SNAPSHOT_MAGIC})", self.slots.len())));
+        }
+        let shared = &self.shared;
+        for s in self.slots.iter_mut() {
+            s.restore(shared, &mut r)?;
+        }
+        if !r.is_done() {
+            return Err(CodecError("trailing bytes".into()));
+        }
+        self.gather();
+        self.rewards.iter_mut().for_each(|x| *x = 0.0);
+        self.dones.iter_mut().for_each(|x| *x = false);
+        self.time_outs.iter_mut().for_each(|x| *x = false);
+        Ok(())
+    }
+
+    /// Names of the installed monitor terms.
+    pub fn monitor_names(&self) -> &[String] {
+        &self.shared.monitor_names
     }
 
     /// Advances every env by one policy step; `actions` is `num_envs x num_actions`, row-major.

@@ -1,6 +1,7 @@
 //! One environment: its MjData, random stream, buffers and episode bookkeeping. Everything here
 //! runs inside the parallel loop and touches nothing but its own slot and read-only shared data.
 use super::Shared;
+use crate::codec::{CodecError, Reader, Writer};
 use super::stats::{EpisodeStats, Termination};
 use crate::math::{quat_rotate, quat_rotate_inverse, quat_to_euler, wrap_angle, yaw_quat};
 use crate::rng::Rng;
@@ -21,6 +22,21 @@ fn instability_warnings(data: &MjData<Arc<MjModel>>) -> i64 {
     .iter()
     .map(|k| w[*k as usize].number as i64)
     .sum()
+}
+
+/// Writes or reads every field of `State`, in declaration order.
+macro_rules! state_fields {
+    ($m:ident, $s:expr, $x:expr) => {
+        state_fields!(@ $m, $s, $x; dt episode_time max_episode_time episode_step base_pos base_quat base_euler
+            base_lin_vel base_ang_vel last_base_lin_vel projected_gravity base_height base_height_target
+            dof_pos default_dof_pos dof_vel last_dof_vel dof_acc torques dof_pos_limits_lower
+            dof_pos_limits_upper dof_vel_limits torque_limits actions last_actions last_last_actions commands
+            feet_pos feet_vel feet_height feet_contact feet_first_contact feet_contact_forces feet_air_time
+            feet_last_air_time feet_last_swing_height feet_contact_time body_contact body_contact_forces
+            gait_phase gait_period terrain_level total_mass)
+    };
+    (@ put, $s:expr, $w:expr; $($f:ident)*) => { $( $w.put(&$s.$f); )* };
+    (@ get, $s:expr, $r:expr; $($f:ident)*) => { $( $s.$f = $r.get()?; )* };
 }
 
 /// Per-env randomised drive parameters, drawn at every reset.
@@ -48,6 +64,8 @@ pub(crate) struct Slot {
     terms: Vec<f32>,
     episode_sums: Vec<f32>,
     episode_reward: f32,
+    monitor_terms: Vec<f32>,
+    monitor_sums: Vec<f32>,
     pub level: usize,
     pub col: usize,
     origin: [f64; 3],
@@ -87,6 +105,8 @@ impl Slot {
             terms: vec![0.0; shared.term_names.len()],
             episode_sums: vec![0.0; shared.term_names.len()],
             episode_reward: 0.0,
+            monitor_terms: vec![0.0; shared.monitor_names.len()],
+            monitor_sums: vec![0.0; shared.monitor_names.len()],
             level,
             col,
             origin: shared.terrain.origin(level, col),
@@ -217,6 +237,13 @@ impl Slot {
             }
         }
         self.episode_reward += self.reward;
+        // Monitor terms are measured like reward terms but never reach the optimised reward.
+        if let Some(monitor) = &shared.monitor {
+            monitor.evaluate(&self.state, &mut self.monitor_terms);
+            for (sum, t) in self.monitor_sums.iter_mut().zip(&self.monitor_terms) {
+                *sum += if t.is_finite() { *t * dt as f32 } else { 0.0 };
+            }
+        }
         self.done = cause.is_some();
         self.time_out = cause == Some(Termination::TimeOut);
         if let Some(cause) = cause {
@@ -226,6 +253,7 @@ impl Slot {
                 survival_s: self.state.episode_time,
                 total_reward: self.episode_reward,
                 term_sums: self.episode_sums.clone(),
+                monitor_sums: self.monitor_sums.clone(),
                 terrain_level: self.level,
                 pushes: self.pushes,
                 cause,
@@ -515,6 +543,7 @@ impl Slot {
             h.iter_mut().for_each(|x| *x = 0.0);
         }
         self.episode_sums.iter_mut().for_each(|x| *x = 0.0);
+        self.monitor_sums.iter_mut().for_each(|x| *x = 0.0);
         self.episode_reward = 0.0;
         self.pushes = 0;
         self.last_contacts.iter_mut().for_each(|x| *x = false);
@@ -538,6 +567,56 @@ impl Slot {
         st.last_base_lin_vel = st.base_lin_vel;
         st.torques.iter_mut().for_each(|x| *x = 0.0);
         self.resample_commands(shared);
+    }
+
+    /// Appends everything this env needs to continue bit for bit: its MuJoCo state and its bookkeeping.
+    pub fn snapshot(&self, w: &mut Writer) {
+        let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
+        w.put(&self.variant).put(&self.data.state(spec).to_vec()).put(&self.rng.to_state());
+        state_fields!(put, self.state, w);
+        w.put(&self.obs).put(&self.privileged).put(&self.episode_sums).put(&self.episode_reward).put(&self.monitor_sums);
+        w.put(&self.level).put(&self.col).put(&self.origin).put(&self.commands);
+        let d = &self.drive;
+        w.put(&d.kp_scale).put(&d.kd_scale).put(&d.motor_strength).put(&d.latency);
+        w.put(&self.history).put(&self.targets).put(&self.pushes).put(&self.last_contacts).put(&self.swing_peak);
+    }
+
+    /// Restores what [`Slot::snapshot`] wrote.
+    pub fn restore(&mut self, shared: &Shared, r: &mut Reader) -> Result<(), CodecError> {
+        let variant: usize = r.get()?;
+        if variant >= shared.variants.len() {
+            return Err(CodecError(format!("model variant {variant} of {}", shared.variants.len())));
+        }
+        if variant != self.variant {
+            self.data.swap_model(shared.variants[variant].model.clone());
+            self.variant = variant;
+        }
+        let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
+        let mj: Vec<f64> = r.get()?;
+        self.data.set_state(&mj, spec).map_err(|e| CodecError(e.to_string()))?;
+        self.rng = Rng::from_state(r.get()?);
+        state_fields!(get, self.state, r);
+        self.obs = r.get()?;
+        self.privileged = r.get()?;
+        self.episode_sums = r.get()?;
+        self.episode_reward = r.get()?;
+        self.monitor_sums = r.get()?;
+        self.level = r.get()?;
+        self.col = r.get()?;
+        self.origin = r.get()?;
+        self.commands = r.get()?;
+        self.drive = Drive { kp_scale: r.get()?, kd_scale: r.get()?, motor_strength: r.get()?, latency: r.get()? };
+        self.history = r.get()?;
+        self.targets = r.get()?;
+        self.pushes = r.get()?;
+        self.last_contacts = r.get()?;
+        self.swing_peak = r.get()?;
+        if self.obs.len() != shared.layout.num_obs() || self.episode_sums.len() != shared.term_names.len() || self.monitor_sums.len() != shared.monitor_names.len() {
+            return Err(CodecError("snapshot of another task, reward or monitor".into()));
+        }
+        // Derived MuJoCo quantities (positions, contacts) are recomputed by the next step's forward pass.
+        self.data.forward();
+        Ok(())
     }
 
     /// Writes the policy and privileged observations.

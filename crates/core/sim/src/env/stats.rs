@@ -46,6 +46,8 @@ pub struct EpisodeStats {
     pub total_reward: f32,
     /// Sum of each reward term times dt, in the reward's term order.
     pub term_sums: Vec<f32>,
+    /// Sum of each monitor term times dt (terms measured but never optimised), in the monitor's order.
+    pub monitor_sums: Vec<f32>,
     /// Terrain level the episode was played on.
     pub terrain_level: usize,
     /// Number of pushes received.
