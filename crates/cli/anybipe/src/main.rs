@@ -1,5 +1,6 @@
 //! The `anybipe` command line.
 mod simulate;
+mod train;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -18,6 +19,9 @@ enum Command {
     /// Simulate a task's robot under its PD stand controller (zero actions: hold the default pose),
     /// with the task's random pushes and domain randomisation, and print what happened.
     Sim(simulate::SimArgs),
+    /// Train a policy with PPO (rsl_rl defaults) on a task and reward; writes checkpoints,
+    /// TensorBoard logs and an ONNX policy to --out.
+    Train(train::TrainArgs),
     /// Print the state catalog's variable reference table (Markdown): what a reward may read.
     Catalog,
     /// Load a task file and its robot, build the environment and print its resolved layout.
@@ -41,6 +45,7 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Sim(args) => simulate::run(args),
+        Command::Train(args) => train::run(args),
         Command::Catalog => {
             print!("{CATALOG_HEADER}{}", anybipe_state::reference_table());
             Ok(())

@@ -27,7 +27,7 @@ pub struct SimArgs {
 }
 
 /// Resolves a bundled path: as given if it exists, else relative to this checkout.
-fn resolve(path: &Path) -> PathBuf {
+pub fn resolve(path: &Path) -> PathBuf {
     if path.exists() || path.is_absolute() {
         return path.to_path_buf();
     }

@@ -75,7 +75,7 @@ macro_rules! num {
         }
     )*};
 }
-num!(f32, f64, u32, u64, i64);
+num!(u8, f32, f64, u32, u64, i64);
 
 impl Codec for usize {
     fn put(&self, w: &mut Writer) {

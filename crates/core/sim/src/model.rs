@@ -21,6 +21,8 @@ pub struct JointInfo {
     /// Actuator driving it and its gear (ctrl = torque / gear).
     pub actuator: usize,
     pub gear: f64,
+    /// Joint axis in the frame of its body.
+    pub axis: [f64; 3],
     /// Position limits; infinite when the joint is unlimited.
     pub range: [f64; 2],
     pub default: f64,
@@ -260,6 +262,7 @@ impl RobotModel {
                 dof_adr: model.jnt_dofadr()[j] as usize,
                 actuator,
                 gear: model.actuator_gear()[actuator][0],
+                axis: model.jnt_axis()[j],
                 range,
                 default: default[i],
                 kp: kp[i],

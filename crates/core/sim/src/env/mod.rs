@@ -361,6 +361,11 @@ impl LocomotionEnv {
         self.slots.iter().map(|s| s.physics_ns).sum::<u64>() as f64 * 1e-9
     }
 
+    /// CPU seconds spent evaluating reward terms, summed over envs.
+    pub fn reward_seconds(&self) -> f64 {
+        self.slots.iter().map(|s| s.reward_ns).sum::<u64>() as f64 * 1e-9
+    }
+
     /// The env's thread pool. Running a whole loop inside `pool().install(..)` keeps the caller on a
     /// pool thread, so each step starts without waking a sleeping thread from outside the pool.
     pub fn pool(&self) -> Arc<rayon::ThreadPool> {

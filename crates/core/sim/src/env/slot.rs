@@ -81,6 +81,8 @@ pub(crate) struct Slot {
     swing_peak: Vec<f32>,
     /// Time spent inside `mj_step` since the env was built (ns): the physics share of a step.
     pub physics_ns: u64,
+    /// Time spent evaluating the reward terms (ns).
+    pub reward_ns: u64,
     /// Scratch for the height samples of the critic observation.
     heights: Vec<f32>,
 }
@@ -124,6 +126,7 @@ impl Slot {
             last_contacts: vec![false; r.feet.len()],
             swing_peak: vec![0.0; r.feet.len()],
             physics_ns: 0,
+            reward_ns: 0,
             heights: vec![
                 0.0;
                 shared.task.observations.measured_points_x.len()
@@ -225,7 +228,9 @@ impl Slot {
         // Rewards.
         self.reward = 0.0;
         if let Some(reward) = &shared.reward {
+            let t0 = std::time::Instant::now();
             reward.evaluate(&self.state, &mut self.terms);
+            self.reward_ns += t0.elapsed().as_nanos() as u64;
             let dt = dt as f32;
             for (sum, t) in self.episode_sums.iter_mut().zip(&self.terms) {
                 let v = if t.is_finite() { *t } else { 0.0 };

@@ -1,0 +1,110 @@
+//! `anybipe train`: PPO on a task with a reward, optionally pulled by a reference policy.
+use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
+use anybipe_train::reference::from_spec;
+use anybipe_train::{TrainOptions, Trainer};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Arguments of `anybipe train`.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Task file (TOML); its [train] section holds the PPO hyperparameters (rsl_rl defaults).
+    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
+    task: PathBuf,
+    /// Reward: `reference` for the robot's human-engineered reward (rewards/<robot>.rs).
+    #[arg(long, default_value = "reference")]
+    reward: String,
+    /// Reference policy for the teacher term: onnx:<file>, checkpoint:<file>, sine or pd.
+    #[arg(long)]
+    reference: Option<String>,
+    /// Run folder (checkpoints model_<it>.ckpt, TensorBoard events, policy.onnx).
+    #[arg(long, default_value = "runs/train")]
+    out: PathBuf,
+    /// Continue from the latest checkpoint in --out.
+    #[arg(long)]
+    resume: bool,
+    /// Iterations (overrides [train] max_iterations).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Number of envs (overrides env.num_envs).
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Threads (overrides env.threads; 0: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+fn reward_for(spec: &str, robot: &str) -> Result<Arc<dyn RewardFn>> {
+    match spec {
+        "reference" => match anybipe_rewards::reference::for_robot(robot) {
+            Some(r) => Ok(Arc::new(r)),
+            None => bail!("robot `{robot}` has no built-in reference reward (shipped: pointfoot)"),
+        },
+        other => bail!("--reward {other}: compiled reward candidates arrive with the reward-candidate issue; use --reward reference"),
+    }
+}
+
+/// Runs `anybipe train`.
+pub fn run(args: TrainArgs) -> Result<()> {
+    let path = crate::simulate::resolve(&args.task);
+    let (mut task, robot) = TaskConfig::load(&path)?;
+    if let Some(n) = args.envs {
+        task.env.num_envs = n;
+    }
+    if let Some(t) = args.threads {
+        task.env.threads = t;
+    }
+    let reward = reward_for(&args.reward, &robot.name)?;
+    let env = LocomotionEnv::new(task, robot).with_context(|| format!("building the environment of {}", path.display()))?;
+    let spec = args.reference.clone();
+    let build = move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| from_spec(spec.as_deref().unwrap_or(""), env, &cfg.reference);
+    let opts = TrainOptions { out_dir: args.out.clone(), resume: args.resume, stop_after: None, max_iterations: args.iterations };
+    let mut trainer = Trainer::new(env, reward, args.reference.as_ref().map(|_| &build as _), opts)?;
+    println!("{}", trainer.describe());
+    if trainer.iteration() > 0 {
+        println!("resuming after iteration {}", trainer.iteration());
+    }
+    let total = trainer.cfg.max_iterations as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_position(trainer.iteration() as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:30} it {pos}/{len}  {msg}  eta {eta}").expect("valid template"));
+    let summary = trainer.run(&mut |log| {
+        bar.set_position(log.iteration as u64);
+        bar.set_message(format!(
+            "{:>7.0} steps/s  reward {:>8.2}  ep len {:>6.1}  success {:.3}  std {:.2}",
+            log.env_steps_per_s, log.mean_reward, log.mean_episode_length, log.mean_success, log.mean_std
+        ));
+        if log.iteration % 10 == 0 || log.iteration == 1 {
+            bar.println(format!(
+                "it {:>5}  {:>7.0} steps/s  reward {:>9.3}  ep len {:>6.1}  success {:.3}  value loss {:.4}  lr {:.2e}  std {:.3}",
+                log.iteration, log.env_steps_per_s, log.mean_reward, log.mean_episode_length, log.mean_success, log.losses.value, log.losses.learning_rate, log.mean_std
+            ));
+        }
+    })?;
+    bar.finish_and_clear();
+    let l = &summary.final_log;
+    let total_s = summary.collection_s + summary.learning_s;
+    println!("trained {} iterations ({} env steps in total) in {:.1} s this session", summary.iterations, summary.total_steps, total_s);
+    println!("final: mean reward {:.3}, mean episode length {:.1} steps, success (E_train / episode) {:.3}, noise std {:.3}", l.mean_reward, l.mean_episode_length, l.mean_success, l.mean_std);
+    if total_s > 0.0 {
+        let collect_other = summary.collection_s - summary.reward_s / trainer.env.threads().max(1) as f64;
+        println!(
+            "cost split: collection {:.1} s ({:.0} %, of which reward evaluation {:.2} CPU-s), learning {:.1} s ({:.0} %)",
+            summary.collection_s,
+            100.0 * summary.collection_s / total_s,
+            summary.reward_s,
+            summary.learning_s,
+            100.0 * summary.learning_s / total_s
+        );
+        let _ = collect_other;
+    }
+    if let Some(c) = &summary.checkpoint {
+        println!("checkpoint: {}", c.display());
+    }
+    if let Some(o) = &summary.onnx {
+        println!("ONNX policy: {}", o.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,270 @@
+//! The PPO loss of one minibatch and its gradient, derived by hand (rsl_rl's loss plus the teacher
+//! term). Kept apart from the update loop so that the gradient can be checked against finite
+//! differences of [`minibatch_loss`] itself.
+use super::actor_critic::ActorCritic;
+use crate::nn::{Par, Workspace};
+
+const LN_SQRT_2PI: f32 = 0.918_938_5;
+
+/// One minibatch, already gathered into contiguous rows.
+#[derive(Debug, Clone, Default)]
+pub struct Minibatch {
+    pub size: usize,
+    pub obs: Vec<f32>,
+    pub critic_obs: Vec<f32>,
+    pub actions: Vec<f32>,
+    /// Reference actions, or empty.
+    pub ref_actions: Vec<f32>,
+    pub old_mu: Vec<f32>,
+    pub old_sigma: Vec<f32>,
+    pub old_log_prob: Vec<f32>,
+    pub old_values: Vec<f32>,
+    pub returns: Vec<f32>,
+    pub advantages: Vec<f32>,
+}
+
+/// Coefficients of the loss.
+#[derive(Debug, Clone, Copy)]
+pub struct LossCoefs {
+    pub clip_param: f32,
+    pub value_loss_coef: f32,
+    pub entropy_coef: f32,
+    pub use_clipped_value_loss: bool,
+    /// Teacher coefficient; 0 or no reference actions: no teacher term.
+    pub beta: f32,
+}
+
+/// Loss components of one minibatch.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LossParts {
+    pub surrogate: f32,
+    pub value: f32,
+    pub entropy: f32,
+    /// The teacher term (the Gaussian NLL of the reference action), before beta.
+    pub teacher: f32,
+    /// KL(old || new), averaged over the minibatch: what the adaptive learning rate reads.
+    pub kl: f32,
+    pub total: f32,
+}
+
+/// Scratch of the loss computation.
+#[derive(Default)]
+pub struct LossWorkspace {
+    pub actor: Workspace,
+    pub critic: Workspace,
+    d_mu: Vec<f32>,
+    d_v: Vec<f32>,
+}
+
+impl LossWorkspace {
+    pub fn new() -> Self {
+        Self { actor: Workspace::new(), critic: Workspace::new(), d_mu: Vec::new(), d_v: Vec::new() }
+    }
+}
+
+/// Loss of a minibatch and, when `grad` is given, its gradient ADDED into `grad` (layout of `ac.params`).
+pub fn minibatch_loss(ac: &ActorCritic, mb: &Minibatch, c: &LossCoefs, ws: &mut LossWorkspace, grad: Option<&mut [f32]>, par: Par) -> LossParts {
+    let b = mb.size;
+    let na = ac.num_actions();
+    let mu = ac.actor.forward(ac.actor_params(), &mb.obs, b, &mut ws.actor, par);
+    let values = ac.critic.forward(ac.critic_params(), &mb.critic_obs, b, &mut ws.critic, par);
+    let log_std = ac.log_std();
+    let sigma: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
+    let inv_var: Vec<f32> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
+    let sum_log_std: f32 = log_std.iter().sum();
+    ws.d_mu.clear();
+    ws.d_mu.resize(b * na, 0.0);
+    ws.d_v.clear();
+    ws.d_v.resize(b, 0.0);
+    let mut d_log_std = vec![0.0f32; na];
+    let inv_b = 1.0 / b as f32;
+    let (mut surrogate, mut value_loss, mut kl, mut teacher) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let teach = c.beta > 0.0 && !mb.ref_actions.is_empty();
+    for i in 0..b {
+        let row = i * na..(i + 1) * na;
+        let (a, m) = (&mb.actions[row.clone()], &mu[row.clone()]);
+        // log pi(a | s) of the current policy.
+        let mut logp = -sum_log_std - na as f32 * LN_SQRT_2PI;
+        for k in 0..na {
+            let d = a[k] - m[k];
+            logp -= 0.5 * d * d * inv_var[k];
+        }
+        let ratio = (logp - mb.old_log_prob[i]).exp();
+        let adv = mb.advantages[i];
+        let clipped = ratio.clamp(1.0 - c.clip_param, 1.0 + c.clip_param);
+        let (s1, s2) = (-adv * ratio, -adv * clipped);
+        surrogate += s1.max(s2) as f64;
+        // d(max)/d(logp): the unclipped branch carries the gradient; the clipped one is flat.
+        let g_logp = if s1 >= s2 { -adv * ratio * inv_b } else { 0.0 };
+        for k in 0..na {
+            let d = a[k] - m[k];
+            ws.d_mu[i * na + k] += g_logp * d * inv_var[k];
+            d_log_std[k] += g_logp * (d * d * inv_var[k] - 1.0);
+        }
+        // KL(old || new) per sample.
+        let om = &mb.old_mu[row.clone()];
+        for k in 0..na {
+            let (so, sn) = (mb.old_sigma[k], sigma[k]);
+            let dm = om[k] - m[k];
+            kl += ((sn / so).ln() + (so * so + dm * dm) / (2.0 * sn * sn) - 0.5) as f64;
+        }
+        // Value loss.
+        let v = values[i];
+        let ret = mb.returns[i];
+        if c.use_clipped_value_loss {
+            let vo = mb.old_values[i];
+            let dv = (v - vo).clamp(-c.clip_param, c.clip_param);
+            let vc = vo + dv;
+            let (l1, l2) = ((v - ret) * (v - ret), (vc - ret) * (vc - ret));
+            value_loss += l1.max(l2) as f64;
+            ws.d_v[i] = if l1 >= l2 {
+                2.0 * (v - ret) * inv_b
+            } else if (v - vo).abs() < c.clip_param {
+                2.0 * (vc - ret) * inv_b
+            } else {
+                0.0
+            };
+        } else {
+            value_loss += ((v - ret) * (v - ret)) as f64;
+            ws.d_v[i] = 2.0 * (v - ret) * inv_b;
+        }
+        // Teacher: Gaussian NLL of the reference action, averaged over samples and actions.
+        if teach {
+            let r = &mb.ref_actions[row];
+            let w = c.beta * inv_b / na as f32;
+            for k in 0..na {
+                let d = r[k] - m[k];
+                teacher += (log_std[k] + LN_SQRT_2PI + 0.5 * d * d * inv_var[k]) as f64;
+                ws.d_mu[i * na + k] -= w * d * inv_var[k];
+                d_log_std[k] += w * (1.0 - d * d * inv_var[k]);
+            }
+        }
+    }
+    let surrogate = (surrogate / b as f64) as f32;
+    let value = (value_loss / b as f64) as f32;
+    let teacher = if teach { (teacher / (b * na) as f64) as f32 } else { 0.0 };
+    let entropy = sum_log_std + na as f32 * (0.5 + LN_SQRT_2PI);
+    let total = surrogate + c.value_loss_coef * value - c.entropy_coef * entropy + c.beta * teacher;
+    if let Some(grad) = grad {
+        for g in d_log_std.iter_mut() {
+            *g -= c.entropy_coef;
+        }
+        ws.d_v.iter_mut().for_each(|g| *g *= c.value_loss_coef);
+        let (ar, cr, lr) = (ac.actor_range(), ac.critic_range(), ac.log_std_range());
+        ac.actor.backward(ac.actor_params(), &mut ws.actor, &ws.d_mu, &mut grad[ar], par);
+        ac.critic.backward(ac.critic_params(), &mut ws.critic, &ws.d_v, &mut grad[cr], par);
+        for (g, d) in grad[lr].iter_mut().zip(&d_log_std) {
+            *g += d;
+        }
+    }
+    LossParts { surrogate, value, entropy, teacher, kl: (kl / b as f64) as f32, total }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::Activation;
+    use anybipe_sim::rng::Rng;
+
+    fn batch(rng: &mut Rng, ac: &ActorCritic, b: usize, teacher: bool) -> Minibatch {
+        let (no, nc, na) = (ac.actor.input_size(), ac.critic.input_size(), ac.num_actions());
+        fn v(rng: &mut Rng, n: usize, s: f32) -> Vec<f32> {
+            (0..n).map(|_| rng.symmetric() * s).collect()
+        }
+        let obs = v(rng, b * no, 1.0);
+        let critic_obs = v(rng, b * nc, 1.0);
+        let mut ws = Workspace::new();
+        let mu = ac.actor.forward(ac.actor_params(), &obs, b, &mut ws, Par::Seq).to_vec();
+        let sigma: Vec<f32> = ac.log_std().iter().map(|l| l.exp()).collect();
+        let actions: Vec<f32> = mu.iter().zip(v(rng, b * na, 0.3)).map(|(m, n)| m + n).collect();
+        // Old log-probs a little off the current policy so that ratios differ from 1 but stay inside the clip.
+        let old_log_prob = (0..b)
+            .map(|i| {
+                let mut lp = -ac.log_std().iter().sum::<f32>() - na as f32 * LN_SQRT_2PI;
+                for k in 0..na {
+                    let d = actions[i * na + k] - mu[i * na + k];
+                    lp -= 0.5 * d * d / (sigma[k] * sigma[k]);
+                }
+                lp + 0.05 * rng.symmetric()
+            })
+            .collect();
+        let old_values = v(rng, b, 0.5);
+        let returns = v(rng, b, 1.0);
+        Minibatch {
+            size: b,
+            obs,
+            critic_obs,
+            ref_actions: if teacher { v(rng, b * na, 1.0) } else { Vec::new() },
+            old_mu: mu.iter().map(|m| m + 0.01).collect(),
+            old_sigma: sigma.iter().map(|s| s * 1.1).collect(),
+            actions,
+            old_log_prob,
+            old_values,
+            returns,
+            advantages: v(rng, b, 1.0),
+        }
+    }
+
+    fn check(act: Activation, clipped_value: bool) {
+        let mut rng = Rng::new(11, 0);
+        let ac = ActorCritic::new(5, 7, 3, &[8, 6], &[9], act, 0.7, &mut rng);
+        let mb = batch(&mut rng, &ac, 6, true);
+        let c = LossCoefs { clip_param: 0.2, value_loss_coef: 1.0, entropy_coef: 0.01, use_clipped_value_loss: clipped_value, beta: 0.5 };
+        let mut ws = LossWorkspace::new();
+        let mut grad = vec![0.0; ac.params.len()];
+        minibatch_loss(&ac, &mb, &c, &mut ws, Some(&mut grad), Par::Seq);
+        let mut worst = 0.0f32;
+        let mut p = ac.clone();
+        for j in 0..ac.params.len() {
+            let h = 1e-2f32;
+            let x = p.params[j];
+            p.params[j] = x + h;
+            let up = minibatch_loss(&p, &mb, &c, &mut ws, None, Par::Seq).total as f64;
+            p.params[j] = x - h;
+            let down = minibatch_loss(&p, &mb, &c, &mut ws, None, Par::Seq).total as f64;
+            p.params[j] = x;
+            let fd = ((up - down) / (2.0 * h as f64)) as f32;
+            let err = (fd - grad[j]).abs() / (fd.abs().max(grad[j].abs()).max(1e-2));
+            worst = worst.max(err);
+            assert!(err < 3e-2, "{act:?}: param {j}: analytic {} vs finite difference {fd}", grad[j]);
+        }
+        assert!(worst < 3e-2);
+    }
+
+    #[test]
+    fn full_ppo_loss_gradient_matches_finite_differences_elu() {
+        check(Activation::Elu, true);
+    }
+
+    #[test]
+    fn full_ppo_loss_gradient_matches_finite_differences_tanh() {
+        check(Activation::Tanh, false);
+    }
+
+    #[test]
+    fn teacher_term_is_the_gaussian_nll_and_does_not_inflate_the_std() {
+        // With the reference action equal to the mean, the NLL is minimised by shrinking sigma: its
+        // gradient on log-std must be positive (descent lowers sigma). Dropping log(sigma), as the
+        // public AnyBipe code does, would leave only -(d^2/sigma^2) <= 0 and grow sigma.
+        let mut rng = Rng::new(3, 0);
+        let ac = ActorCritic::new(4, 4, 2, &[5], &[5], Activation::Elu, 1.0, &mut rng);
+        let mut mb = batch(&mut rng, &ac, 4, true);
+        let mut ws = Workspace::new();
+        mb.ref_actions = ac.actor.forward(ac.actor_params(), &mb.obs, 4, &mut ws, Par::Seq).to_vec();
+        let only_teacher = LossCoefs { clip_param: 0.2, value_loss_coef: 0.0, entropy_coef: 0.0, use_clipped_value_loss: true, beta: 1.0 };
+        mb.advantages.iter_mut().for_each(|a| *a = 0.0);
+        let mut lws = LossWorkspace::new();
+        let mut grad = vec![0.0; ac.params.len()];
+        let parts = minibatch_loss(&ac, &mb, &only_teacher, &mut lws, Some(&mut grad), Par::Seq);
+        assert!((parts.teacher - LN_SQRT_2PI).abs() < 1e-5, "NLL at the mean with sigma 1 is ln sqrt(2 pi): {}", parts.teacher);
+        for g in &grad[ac.log_std_range()] {
+            assert!(*g > 0.0, "teacher gradient on log-std {g} must push sigma down");
+        }
+        // A gradient step on the teacher term alone lowers the mean std.
+        let mut stepped = ac.clone();
+        for (p, g) in stepped.params.iter_mut().zip(&grad) {
+            *p -= 0.1 * g;
+        }
+        assert!(stepped.mean_std() < ac.mean_std());
+    }
+}

@@ -1,0 +1,430 @@
+//! The training run (rsl_rl's `OnPolicyRunner`): collect a rollout, update, log, checkpoint,
+//! and at the end export the actor to ONNX.
+use crate::checkpoint::Checkpoint;
+use crate::config::TrainConfig;
+use crate::error::TrainError;
+use crate::nn::Par;
+use crate::normalizer::Normalizer;
+use crate::onnx::{ActorExport, OnnxActivation, export_actor};
+use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
+use crate::reference::ReferencePolicy;
+use crate::tensorboard::EventWriter;
+use anybipe_sim::rng::Rng;
+use anybipe_sim::{LocomotionEnv, RewardFn};
+use anybipe_rewards::monitor;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Episodes kept for the rolling means of the logs (rsl_rl keeps 100).
+const WINDOW: usize = 100;
+
+/// How to run.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Run folder: checkpoints, TensorBoard events, the ONNX policy.
+    pub out_dir: PathBuf,
+    /// Continue from the latest checkpoint in `out_dir`.
+    pub resume: bool,
+    /// Stop after this many iterations in total even if the config asks for more (a deliberate
+    /// interruption, as if the run were killed after its checkpoint).
+    pub stop_after: Option<usize>,
+    /// Override of `[train] max_iterations`.
+    pub max_iterations: Option<usize>,
+}
+
+/// What one iteration measured.
+#[derive(Debug, Clone, Default)]
+pub struct IterationLog {
+    pub iteration: usize,
+    pub max_iterations: usize,
+    pub env_steps_per_s: f64,
+    pub mean_reward: f32,
+    pub mean_episode_length: f32,
+    /// Rolling mean of E_train per episode, normalised by the episode length (upper bound 1).
+    pub mean_success: f32,
+    pub collection_s: f64,
+    pub learning_s: f64,
+    pub reward_s: f64,
+    pub total_s: f64,
+    pub eta_s: f64,
+    pub beta: f32,
+    pub mean_std: f32,
+    pub losses: UpdateStats,
+    pub terrain_level: f64,
+}
+
+/// The whole run, summed.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    pub iterations: usize,
+    pub total_steps: u64,
+    pub total_seconds: f64,
+    pub collection_s: f64,
+    pub learning_s: f64,
+    pub reward_s: f64,
+    pub final_log: IterationLog,
+    pub checkpoint: Option<PathBuf>,
+    pub onnx: Option<PathBuf>,
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    pub env: LocomotionEnv,
+    pub cfg: TrainConfig,
+    pub ac: ActorCritic,
+    ppo: Ppo,
+    obs_norm: Normalizer,
+    critic_norm: Normalizer,
+    rng: Rng,
+    rollout: Rollout,
+    reference: Option<Box<dyn ReferencePolicy>>,
+    writer: EventWriter,
+    opts: TrainOptions,
+    iteration: usize,
+    total_steps: u64,
+    total_seconds: f64,
+    recent_returns: VecDeque<f32>,
+    recent_lengths: VecDeque<f32>,
+    recent_success: VecDeque<f32>,
+    par: Par,
+}
+
+fn onnx_activation(a: crate::nn::Activation) -> OnnxActivation {
+    match a {
+        crate::nn::Activation::Elu => OnnxActivation::Elu,
+        crate::nn::Activation::Tanh => OnnxActivation::Tanh,
+        crate::nn::Activation::Relu => OnnxActivation::Relu,
+    }
+}
+
+impl Trainer {
+    /// Sets up a run of `env` (built from its task) with `reward`; `reference` builds pi_ref from the env.
+    pub fn new(
+        mut env: LocomotionEnv,
+        reward: Arc<dyn RewardFn>,
+        reference: Option<&dyn Fn(&LocomotionEnv, &TrainConfig) -> Result<Box<dyn ReferencePolicy>, TrainError>>,
+        opts: TrainOptions,
+    ) -> Result<Self, TrainError> {
+        let task_path = env.task().path.clone();
+        let mut cfg = TrainConfig::from_task(&task_path, env.task().train.as_ref())?;
+        if let Some(m) = opts.max_iterations {
+            cfg.max_iterations = m;
+        }
+        env.set_reward(Some(reward));
+        env.set_monitor(Some(Arc::new(monitor::terms())));
+        let reference = match reference {
+            Some(build) => Some(build(&env, &cfg)?),
+            None => None,
+        };
+        let (no, nc, na) = (env.layout().num_obs(), env.layout().num_privileged(), env.num_actions());
+        let mut rng = Rng::new(cfg.seed, 0x7a1);
+        let p = &cfg.policy;
+        let ac = ActorCritic::new(no, nc, na, &p.actor_hidden_dims, &p.critic_hidden_dims, p.activation, p.init_noise_std, &mut rng);
+        let threads = if cfg.threads == 0 { env.threads() } else { cfg.threads };
+        let par = if threads <= 1 { Par::Seq } else { Par::Threads(threads) };
+        std::fs::create_dir_all(&opts.out_dir).map_err(|e| TrainError::io(&opts.out_dir, e))?;
+        let writer = EventWriter::create(&opts.out_dir)?;
+        let mut t = Self {
+            ppo: Ppo::new(cfg.algorithm.clone(), ac.params.len()),
+            obs_norm: Normalizer::new(no, cfg.empirical_normalization),
+            critic_norm: Normalizer::new(nc, cfg.empirical_normalization),
+            rollout: Rollout::new(env.num_envs(), cfg.num_steps_per_env, no, nc, na, reference.is_some()),
+            ac,
+            rng,
+            reference,
+            writer,
+            iteration: 0,
+            total_steps: 0,
+            total_seconds: 0.0,
+            recent_returns: VecDeque::new(),
+            recent_lengths: VecDeque::new(),
+            recent_success: VecDeque::new(),
+            par,
+            env,
+            cfg,
+            opts,
+        };
+        if t.opts.resume {
+            if let Some(path) = Checkpoint::latest(&t.opts.out_dir) {
+                t.restore(&path)?;
+            }
+        }
+        Ok(t)
+    }
+
+    /// The run's configuration as logged at its start.
+    pub fn describe(&self) -> String {
+        let task = self.env.task();
+        format!(
+            "task {} ({}), robot {}, {} envs, {} threads\nreward terms: {}\nreference: {}\n[train]\n{}",
+            task.name,
+            task.path.display(),
+            self.env.robot().robot.name,
+            self.env.num_envs(),
+            self.env.threads(),
+            self.env.term_names().join(", "),
+            self.reference.as_ref().map_or("none".into(), |r| r.describe()),
+            self.cfg.to_toml()
+        )
+    }
+
+    /// Iterations completed so far.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// Runs to `max_iterations` (or `stop_after`), calling `progress` after each iteration.
+    pub fn run(&mut self, progress: &mut (dyn FnMut(&IterationLog) + Send)) -> Result<Summary, TrainError> {
+        let pool = self.env.pool();
+        pool.install(|| self.run_inner(progress))
+    }
+
+    fn run_inner(&mut self, progress: &mut (dyn FnMut(&IterationLog) + Send)) -> Result<Summary, TrainError> {
+        if self.iteration == 0 {
+            self.writer.add_text("config", 0, &self.describe())?;
+        }
+        let end = self.opts.stop_after.map_or(self.cfg.max_iterations, |s| s.min(self.cfg.max_iterations));
+        let mut summary = Summary::default();
+        let start_it = self.iteration;
+        let mut last_ckpt = None;
+        while self.iteration < end {
+            let log = self.iterate()?;
+            summary.collection_s += log.collection_s;
+            summary.learning_s += log.learning_s;
+            summary.reward_s += log.reward_s;
+            progress(&log);
+            let done = self.iteration == end;
+            if self.iteration % self.cfg.save_interval.max(1) == 0 || done {
+                let path = self.opts.out_dir.join(Checkpoint::file_name(self.iteration));
+                self.checkpoint().save(&path)?;
+                last_ckpt = Some(path);
+            }
+            summary.final_log = log;
+        }
+        self.writer.flush()?;
+        summary.iterations = self.iteration - start_it;
+        summary.total_steps = self.total_steps;
+        summary.total_seconds = self.total_seconds;
+        summary.checkpoint = last_ckpt;
+        let onnx = self.opts.out_dir.join("policy.onnx");
+        self.export_onnx(&onnx)?;
+        summary.onnx = Some(onnx);
+        Ok(summary)
+    }
+
+    /// One iteration: rollout, returns, update, logs.
+    fn iterate(&mut self) -> Result<IterationLog, TrainError> {
+        let it_start = Instant::now();
+        let reward0 = self.env.reward_seconds();
+        let (n, na) = (self.env.num_envs(), self.env.num_actions());
+        let (no, nc) = (self.rollout.num_obs, self.rollout.num_critic_obs);
+        let sigma: Vec<f32> = self.ac.log_std().iter().map(|l| l.exp()).collect();
+        self.rollout.sigma.clone_from(&sigma);
+        let log_norm: f32 = self.ac.log_std().iter().sum::<f32>() + na as f32 * 0.918_938_5;
+        let mut finished_sums: Vec<f64> = vec![0.0; self.env.term_names().len()];
+        let mut finished_monitor: Vec<f64> = vec![0.0; monitor::NAMES.len()];
+        let mut finished = 0usize;
+        let episode_s = self.env.task().env.episode_length_s as f32;
+        let gamma = self.cfg.algorithm.gamma;
+        let (mut obs_n, mut cobs_n, mut mu, mut values, mut scratch) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut actions = vec![0.0f32; n * na];
+        for t in 0..self.cfg.num_steps_per_env {
+            let out = self.env.output();
+            self.obs_norm.update(out.obs, n);
+            self.critic_norm.update(out.privileged_obs, n);
+            self.obs_norm.apply(out.obs, &mut obs_n);
+            self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
+            if let Some(reference) = self.reference.as_mut() {
+                let raw = out.obs.to_vec();
+                reference.act(&self.env, &raw, &mut self.rollout.ref_actions[t * n * na..(t + 1) * n * na])?;
+            }
+            self.ac.actor.infer(self.ac.actor_params(), &obs_n, n, &mut mu, &mut scratch, self.par);
+            self.ac.critic.infer(self.ac.critic_params(), &cobs_n, n, &mut values, &mut scratch, self.par);
+            let base = t * n;
+            for e in 0..n {
+                let mut logp = -log_norm;
+                for k in 0..na {
+                    let eps = normal(&mut self.rng);
+                    actions[e * na + k] = mu[e * na + k] + sigma[k] * eps;
+                    logp -= 0.5 * eps * eps;
+                }
+                self.rollout.log_prob[base + e] = logp;
+            }
+            self.rollout.obs[base * no..(base + n) * no].copy_from_slice(&obs_n);
+            self.rollout.critic_obs[base * nc..(base + n) * nc].copy_from_slice(&cobs_n);
+            self.rollout.actions[base * na..(base + n) * na].copy_from_slice(&actions);
+            self.rollout.mu[base * na..(base + n) * na].copy_from_slice(&mu);
+            self.rollout.values[base..base + n].copy_from_slice(&values);
+            let out = self.env.step(&actions);
+            for e in 0..n {
+                // Time-outs are not failures: bootstrap with the value (rsl_rl).
+                let bootstrap = if out.time_outs[e] { gamma * values[e] } else { 0.0 };
+                self.rollout.rewards[base + e] = out.rewards[e] + bootstrap;
+                self.rollout.dones[base + e] = out.dones[e];
+            }
+            for f in out.finished {
+                finished += 1;
+                for (s, v) in finished_sums.iter_mut().zip(&f.term_sums) {
+                    *s += *v as f64;
+                }
+                for (s, v) in finished_monitor.iter_mut().zip(&f.monitor_sums) {
+                    *s += *v as f64;
+                }
+                push(&mut self.recent_returns, f.total_reward);
+                push(&mut self.recent_lengths, f.steps as f32);
+                push(&mut self.recent_success, f.monitor_sums[monitor::SUCCESS] / episode_s);
+            }
+        }
+        let out = self.env.output();
+        self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
+        self.ac.critic.infer(self.ac.critic_params(), &cobs_n, n, &mut values, &mut scratch, self.par);
+        let a = &self.cfg.algorithm;
+        self.rollout.compute_returns(&values, a.gamma, a.lam, a.normalize_advantage);
+        let collection_s = it_start.elapsed().as_secs_f64();
+        let learn_start = Instant::now();
+        let beta = if self.reference.is_some() { self.cfg.reference.beta_at(self.iteration) } else { 0.0 };
+        let losses = self.ppo.update(&mut self.ac, &self.rollout, beta, &mut self.rng, self.par);
+        let learning_s = learn_start.elapsed().as_secs_f64();
+        if !self.ac.params.iter().all(|p| p.is_finite()) {
+            return Err(TrainError::Diverged { iteration: self.iteration, what: "a network parameter is NaN or infinite".into() });
+        }
+        self.iteration += 1;
+        let steps = (n * self.cfg.num_steps_per_env) as u64;
+        self.total_steps += steps;
+        let total_s = collection_s + learning_s;
+        self.total_seconds += total_s;
+        let mean = |q: &VecDeque<f32>| if q.is_empty() { 0.0 } else { q.iter().sum::<f32>() / q.len() as f32 };
+        let remaining = self.cfg.max_iterations.saturating_sub(self.iteration) as f64;
+        let log = IterationLog {
+            iteration: self.iteration,
+            max_iterations: self.cfg.max_iterations,
+            env_steps_per_s: steps as f64 / total_s,
+            mean_reward: mean(&self.recent_returns),
+            mean_episode_length: mean(&self.recent_lengths),
+            mean_success: mean(&self.recent_success),
+            collection_s,
+            learning_s,
+            reward_s: self.env.reward_seconds() - reward0,
+            total_s: self.total_seconds,
+            eta_s: remaining * self.total_seconds / self.iteration.max(1) as f64,
+            beta,
+            mean_std: self.ac.mean_std(),
+            losses,
+            terrain_level: self.env.mean_terrain_level(),
+        };
+        self.write_logs(&log, &finished_sums, &finished_monitor, finished)?;
+        Ok(log)
+    }
+
+    fn write_logs(&mut self, log: &IterationLog, sums: &[f64], monitor_sums: &[f64], finished: usize) -> Result<(), TrainError> {
+        let w = &mut self.writer;
+        let it = log.iteration as i64;
+        let episode_s = self.env.task().env.episode_length_s;
+        if finished > 0 {
+            // legged_gym logs each term's mean episode sum divided by the episode length.
+            for (name, s) in self.env.term_names().iter().zip(sums) {
+                w.add_scalar(&format!("Episode/rew_{name}"), it, (s / finished as f64 / episode_s) as f32)?;
+            }
+            for (name, s) in monitor::NAMES.iter().zip(monitor_sums) {
+                w.add_scalar(&format!("Episode/gt_{name}"), it, (s / finished as f64 / episode_s) as f32)?;
+            }
+        }
+        w.add_scalar("Episode/terrain_level", it, log.terrain_level as f32)?;
+        w.add_scalar("Train/mean_reward", it, log.mean_reward)?;
+        w.add_scalar("Train/mean_episode_length", it, log.mean_episode_length)?;
+        w.add_scalar("Train/mean_success", it, log.mean_success)?;
+        w.add_scalar("Loss/value_function", it, log.losses.value)?;
+        w.add_scalar("Loss/surrogate", it, log.losses.surrogate)?;
+        w.add_scalar("Loss/entropy", it, log.losses.entropy)?;
+        w.add_scalar("Loss/learning_rate", it, log.losses.learning_rate)?;
+        w.add_scalar("Loss/teacher", it, log.losses.teacher)?;
+        w.add_scalar("Loss/beta", it, log.beta)?;
+        w.add_scalar("Loss/kl", it, log.losses.kl)?;
+        w.add_scalar("Policy/mean_noise_std", it, log.mean_std)?;
+        w.add_scalar("Perf/total_fps", it, log.env_steps_per_s as f32)?;
+        w.add_scalar("Perf/collection time", it, log.collection_s as f32)?;
+        w.add_scalar("Perf/learning_time", it, log.learning_s as f32)?;
+        w.add_scalar("Perf/reward_time", it, log.reward_s as f32)?;
+        Ok(())
+    }
+
+    fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            iteration: self.iteration,
+            ac: self.ac.clone(),
+            adam: self.ppo.adam.clone(),
+            obs_norm: self.obs_norm.clone(),
+            critic_norm: self.critic_norm.clone(),
+            rng: self.rng.to_state(),
+            env: self.env.snapshot(),
+            total_steps: self.total_steps,
+            total_seconds: self.total_seconds,
+            recent_returns: self.recent_returns.iter().copied().collect(),
+            recent_lengths: self.recent_lengths.iter().copied().collect(),
+            recent_success: self.recent_success.iter().copied().collect(),
+            obs_names: self.env.layout().policy.clone(),
+            config: self.cfg.to_toml(),
+        }
+    }
+
+    fn restore(&mut self, path: &Path) -> Result<(), TrainError> {
+        let ck = Checkpoint::load(path)?;
+        let bad = |m: &str| TrainError::Checkpoint { path: path.to_path_buf(), message: m.to_string() };
+        if ck.ac.actor != self.ac.actor || ck.ac.critic != self.ac.critic {
+            return Err(bad("its networks differ from this task's [train.policy]"));
+        }
+        if ck.obs_names != self.env.layout().policy {
+            return Err(bad("it was trained on another observation layout"));
+        }
+        self.env.restore(&ck.env).map_err(|e| bad(&e.0))?;
+        self.ac = ck.ac;
+        self.ppo.adam = ck.adam;
+        self.obs_norm = ck.obs_norm;
+        self.critic_norm = ck.critic_norm;
+        self.rng = Rng::from_state(ck.rng);
+        self.iteration = ck.iteration;
+        self.total_steps = ck.total_steps;
+        self.total_seconds = ck.total_seconds;
+        self.recent_returns = ck.recent_returns.into();
+        self.recent_lengths = ck.recent_lengths.into();
+        self.recent_success = ck.recent_success.into();
+        Ok(())
+    }
+
+    /// Exports the actor with the observation normaliser folded in (input `obs`, output `actions`).
+    pub fn export_onnx(&self, path: &Path) -> Result<(), TrainError> {
+        let (mean, std) = self.obs_norm.mean_and_std();
+        export_actor(
+            path,
+            &ActorExport {
+                sizes: &self.ac.actor.sizes,
+                activation: onnx_activation(self.ac.actor.activation),
+                params: self.ac.actor_params(),
+                obs_mean: &mean,
+                obs_std: &std,
+                eps: self.obs_norm.eps,
+                obs_clip: None,
+                input_names_doc: &self.env.layout().policy,
+            },
+        )?;
+        Ok(())
+    }
+
+    /// The deterministic action (actor mean) for a raw observation batch, as the ONNX file computes it.
+    pub fn act_mean(&self, obs: &[f32], batch: usize) -> Vec<f32> {
+        let mut normed = Vec::new();
+        self.obs_norm.apply(obs, &mut normed);
+        let (mut out, mut scratch) = (Vec::new(), Vec::new());
+        self.ac.actor.infer(self.ac.actor_params(), &normed, batch, &mut out, &mut scratch, Par::Seq);
+        out
+    }
+}
+
+fn push(q: &mut VecDeque<f32>, v: f32) {
+    if q.len() == WINDOW {
+        q.pop_front();
+    }
+    q.push_back(v);
+}

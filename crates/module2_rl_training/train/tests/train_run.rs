@@ -1,0 +1,180 @@
+//! Training runs on real MuJoCo: reproducibility, resume, export, reference policies, teacher term.
+use anybipe_sim::{LocomotionEnv, TaskConfig};
+use anybipe_train::onnx::OnnxPolicy;
+use anybipe_train::reference::{ReferencePolicy, from_spec};
+use anybipe_train::{TrainConfig, TrainError, TrainOptions, Trainer};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..").canonicalize().unwrap()
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A small, single-threaded point-foot task: 8 envs, short rollouts, small networks.
+fn small_env(extra_train: &str) -> LocomotionEnv {
+    let text = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap();
+    let mut doc: toml::Table = text.parse().unwrap();
+    let env = doc.get_mut("env").and_then(|v| v.as_table_mut()).unwrap();
+    env.insert("num_envs".into(), 8.into());
+    env.insert("threads".into(), 1.into());
+    let train: toml::Table = format!(
+        "num_steps_per_env = 8\nmax_iterations = 4\nsave_interval = 2\n{extra_train}\n[policy]\nactor_hidden_dims = [32, 16]\ncritic_hidden_dims = [32, 16]\n"
+    )
+    .parse()
+    .unwrap();
+    doc.insert("train".into(), toml::Value::Table(train));
+    let path = repo().join("tasks/pointfoot_flat.toml");
+    let (t, r) = TaskConfig::from_str(&path, &toml::to_string(&doc).unwrap()).unwrap();
+    LocomotionEnv::new(t, r).unwrap()
+}
+
+fn reward() -> Arc<dyn anybipe_sim::RewardFn> {
+    Arc::new(anybipe_rewards::reference::for_robot("pointfoot").unwrap())
+}
+
+fn train(dir: &Path, opts: TrainOptions, reference: Option<&str>, extra: &str) -> (Trainer, anybipe_train::Summary) {
+    let spec = reference.map(str::to_string);
+    let build = move |env: &LocomotionEnv, cfg: &TrainConfig| from_spec(spec.as_deref().unwrap(), env, &cfg.reference);
+    let opts = TrainOptions { out_dir: dir.to_path_buf(), ..opts };
+    let mut t = Trainer::new(small_env(extra), reward(), reference.map(|_| &build as _), opts).unwrap();
+    let s = t.run(&mut |_| {}).unwrap();
+    (t, s)
+}
+
+#[test]
+fn one_thread_and_a_fixed_seed_reproduce_a_run_bit_for_bit() {
+    let (a, _) = train(&out_dir("repro_a"), TrainOptions::default(), None, "");
+    let (b, _) = train(&out_dir("repro_b"), TrainOptions::default(), None, "");
+    assert_eq!(a.ac.params, b.ac.params);
+    let (c, _) = train(&out_dir("repro_c"), TrainOptions::default(), None, "seed = 2\n");
+    assert_ne!(a.ac.params, c.ac.params, "another seed trains differently");
+}
+
+#[test]
+fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
+    let (whole, s) = train(&out_dir("whole"), TrainOptions::default(), None, "");
+    assert_eq!(s.iterations, 4);
+    let dir = out_dir("resumed");
+    let (half, s) = train(&dir, TrainOptions { stop_after: Some(2), ..Default::default() }, None, "");
+    assert_eq!((s.iterations, half.iteration()), (2, 2));
+    assert!(dir.join("model_2.ckpt").exists());
+    let (resumed, s) = train(&dir, TrainOptions { resume: true, ..Default::default() }, None, "");
+    assert_eq!(s.iterations, 2, "resumed after iteration 2");
+    assert_eq!(resumed.ac.params, whole.ac.params, "bit-identical to the uninterrupted run");
+    assert!(dir.join("model_4.ckpt").exists() && dir.join("policy.onnx").exists());
+}
+
+#[test]
+fn the_exported_onnx_policy_matches_our_forward_pass() {
+    let dir = out_dir("export");
+    let (t, s) = train(&dir, TrainOptions { stop_after: Some(1), ..Default::default() }, None, "");
+    let onnx = OnnxPolicy::load(s.onnx.as_ref().unwrap()).unwrap();
+    assert_eq!((onnx.input_name(), onnx.output_name()), ("obs", "actions"));
+    assert_eq!(onnx.obs_names().unwrap(), t.env.layout().policy);
+    let obs = t.env.output().obs.to_vec();
+    let ours = t.act_mean(&obs, 8);
+    for batch in [1usize, 8] {
+        let mut out = Vec::new();
+        onnx.run(&obs[..batch * 30], batch, &mut out).unwrap();
+        for (a, b) in out.iter().zip(&ours) {
+            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "onnx {a} vs ours {b}");
+        }
+    }
+}
+
+#[test]
+fn every_reference_kind_acts_on_the_batch() {
+    let env = small_env("");
+    let cfg = TrainConfig::default().reference;
+    let ckpt_dir = out_dir("ref_ckpt");
+    let (_, s) = train(&ckpt_dir, TrainOptions { stop_after: Some(1), ..Default::default() }, None, "");
+    let foreign = repo().join("crates/module2_rl_training/train/tests/fixtures/foreign_policy.onnx");
+    let specs = [
+        "pd".to_string(),
+        "sine".to_string(),
+        format!("checkpoint:{}", s.checkpoint.unwrap().display()),
+        format!("onnx:{}", s.onnx.unwrap().display()),
+        format!("onnx:{}", foreign.display()),
+    ];
+    let obs = env.output().obs.to_vec();
+    for spec in &specs {
+        let mut r: Box<dyn ReferencePolicy> = from_spec(spec, &env, &cfg).unwrap_or_else(|e| panic!("{spec}: {e}"));
+        let mut out = vec![f32::NAN; 8 * 6];
+        r.act(&env, &obs, &mut out).unwrap();
+        assert!(out.iter().all(|x| x.is_finite()), "{spec}: {out:?}");
+    }
+    // A foreign ONNX file reading a reordered subset of our observation, declared by name.
+    let names: Vec<String> = env.layout().policy.iter().rev().cloned().collect();
+    let mut cfg2 = cfg.clone();
+    cfg2.obs_names = names.clone();
+    let mut r = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).unwrap();
+    let mut reversed_out = vec![0.0; 48];
+    r.act(&env, &obs, &mut reversed_out).unwrap();
+    let mut plain_out = vec![0.0; 48];
+    from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg).unwrap().act(&env, &obs, &mut plain_out).unwrap();
+    assert_ne!(reversed_out, plain_out, "the declared order reaches the ONNX input");
+    // Unknown names and wrong sizes are refused with a message that names them.
+    cfg2.obs_names[0] = "no_such_entry".into();
+    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).err().unwrap().to_string();
+    assert!(err.contains("no_such_entry"), "{err}");
+    cfg2.obs_names.truncate(5);
+    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).err().unwrap().to_string();
+    assert!(err.contains("30 entries") && err.contains("5 observation names"), "{err}");
+    assert!(matches!(from_spec("mpc", &env, &cfg), Err(TrainError::Reference { .. })));
+}
+
+#[test]
+fn the_pd_balance_controller_steps_toward_the_fall() {
+    let mut env = small_env("");
+    let cfg = TrainConfig::default().reference;
+    let mut pd = from_spec("pd", &env, &cfg).unwrap();
+    // Let the robot topple a little under zero actions, then compare the hip command with the pitch.
+    for _ in 0..10 {
+        env.step(&vec![0.0; 48]);
+    }
+    let obs = env.output().obs.to_vec();
+    let mut out = vec![0.0; 48];
+    pd.act(&env, &obs, &mut out).unwrap();
+    let hip = env.robot().joints.iter().position(|j| j.name == "hip_L_joint").unwrap();
+    for e in 0..8 {
+        let pitch = env.state(e).base_euler[1];
+        let cmd = out[e * 6 + hip];
+        if pitch.abs() > 0.05 {
+            assert!(cmd * pitch < 0.0, "env {e}: pitch {pitch} needs a hip command against it, got {cmd}");
+        }
+    }
+}
+
+#[test]
+fn the_teacher_term_pulls_the_policy_to_the_reference() {
+    let extra = "[reference]\nbeta = 5.0\n";
+    let dir = out_dir("teacher");
+    let (with, s) = train(&dir, TrainOptions::default(), Some("sine"), extra);
+    assert!(s.final_log.losses.teacher.is_finite() && s.final_log.beta == 5.0);
+    let (without, _) = train(&out_dir("no_teacher"), TrainOptions::default(), None, "");
+    // Distance of the mean action to the sine gait's action on the same observations.
+    let env = small_env("");
+    let obs = env.output().obs.to_vec();
+    let mut sine = from_spec("sine", &env, &TrainConfig::default().reference).unwrap();
+    let mut target = vec![0.0; 48];
+    sine.act(&env, &obs, &mut target).unwrap();
+    let dist = |t: &Trainer| t.act_mean(&obs, 8).iter().zip(&target).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
+    assert!(dist(&with) < dist(&without), "teacher {} vs none {}", dist(&with), dist(&without));
+    // The NLL form shrinks the std instead of inflating it.
+    assert!(with.ac.mean_std() < without.ac.mean_std(), "std with teacher {} vs without {}", with.ac.mean_std(), without.ac.mean_std());
+}
+
+#[test]
+fn unknown_train_keys_are_errors_that_name_the_task_file() {
+    let text = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap() + "\n[train]\nnum_step_per_env = 3\n";
+    let path = repo().join("tasks/pointfoot_flat.toml");
+    let (t, _) = TaskConfig::from_str(&path, &text).unwrap();
+    let err = TrainConfig::from_task(&t.path, t.train.as_ref()).unwrap_err().to_string();
+    assert!(err.contains("pointfoot_flat.toml") && err.contains("num_step_per_env") && err.contains("[train]"), "{err}");
+}
