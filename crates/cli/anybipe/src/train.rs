@@ -77,10 +77,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
             log.env_steps_per_s, log.mean_reward, log.mean_episode_length, log.mean_success, log.mean_std
         ));
         if log.iteration % 10 == 0 || log.iteration == 1 {
-            bar.println(format!(
-                "it {:>5}  {:>7.0} steps/s  reward {:>9.3}  ep len {:>6.1}  success {:.3}  value loss {:.4}  lr {:.2e}  std {:.3}",
-                log.iteration, log.env_steps_per_s, log.mean_reward, log.mean_episode_length, log.mean_success, log.losses.value, log.losses.learning_rate, log.mean_std
-            ));
+            let line = format!(
+                "it {:>5}  {:>7.0} steps/s  reward {:>9.3}  ep len {:>6.1}  success {:.3}  value loss {:.4}  lr {:.2e}  std {:.3}  wall {:.0} s",
+                log.iteration, log.env_steps_per_s, log.mean_reward, log.mean_episode_length, log.mean_success, log.losses.value, log.losses.learning_rate, log.mean_std, log.total_s
+            );
+            // Without a terminal the bar is hidden and swallows its lines: print them plainly.
+            if bar.is_hidden() { println!("{line}") } else { bar.println(line) }
         }
     })?;
     bar.finish_and_clear();

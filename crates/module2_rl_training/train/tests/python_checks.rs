@@ -3,8 +3,7 @@
 //!
 //! The first run creates a virtual environment under `$CARGO_TARGET_TMPDIR/pyenv` and installs
 //! pinned packages with pip (it needs PyPI; a few minutes). Later runs reuse it. Set
-//! `ANYBIPE_PYTHON3` to choose the interpreter that creates the venv (default `python3`), or
-//! `ANYBIPE_SKIP_PYTHON_TESTS=1` to skip the Python-backed tests (offline machines).
+//! `ANYBIPE_PYTHON3` to choose the interpreter that creates the venv (default `python3`).
 //!
 //! `foreign_policy_fixture_matches_recorded_outputs` needs no Python.
 
@@ -107,7 +106,7 @@ fn create_python_env() -> PathBuf {
             ])
             .args(REQUIREMENTS),
         &format!(
-            "pip install {} into {} (needs access to PyPI; set ANYBIPE_SKIP_PYTHON_TESTS=1 to skip)",
+            "pip install {} into {} (needs access to PyPI)",
             REQUIREMENTS.join(" "),
             root.display()
         ),
@@ -120,14 +119,6 @@ fn create_python_env() -> PathBuf {
 fn python() -> PathBuf {
     static PYTHON: OnceLock<PathBuf> = OnceLock::new();
     PYTHON.get_or_init(create_python_env).clone()
-}
-
-fn skip_python() -> bool {
-    let skip = std::env::var("ANYBIPE_SKIP_PYTHON_TESTS").is_ok_and(|v| v == "1");
-    if skip {
-        eprintln!("ANYBIPE_SKIP_PYTHON_TESTS=1: skipping a Python-backed check");
-    }
-    skip
 }
 
 /// Runs a Python snippet with arguments in the venv; panics with its output if it fails.
@@ -363,9 +354,6 @@ print("tensorboard OK", len(events), "events")
 
 #[test]
 fn tensorboard_reads_our_event_files() {
-    if skip_python() {
-        return;
-    }
     let dir = temp_dir("tb");
     let scalars: Vec<(&str, Vec<(i64, f32)>)> = vec![
         (
@@ -495,9 +483,6 @@ print("onnx OK", y.shape)
 
 #[test]
 fn onnx_checker_and_reference_evaluator_accept_our_export() {
-    if skip_python() {
-        return;
-    }
     let dir = temp_dir("onnx");
     let cases = [
         ([30usize, 32, 16, 6], OnnxActivation::Elu, None, 1u64),
@@ -569,9 +554,6 @@ print("numpy OK", y.shape)
 
 #[test]
 fn onnx_helper_policy_runs_in_tract_like_numpy() {
-    if skip_python() {
-        return;
-    }
     let dir = temp_dir("foreign");
     let script = fixtures().join("make_foreign_policy.py");
     let out = Command::new(python())
@@ -656,4 +638,46 @@ fn foreign_policy_fixture_matches_recorded_outputs() {
             1e-5,
         );
     }
+}
+
+mod common;
+
+#[test]
+fn tensorboard_reads_a_training_run_with_rsl_rl_tags() {
+    let dir = common::out_dir("tb_run");
+    let (_, s) = common::train(&dir, anybipe_train::TrainOptions { stop_after: Some(3), ..Default::default() }, Some("sine"), "[reference]\nbeta = 0.5\n");
+    assert_eq!(s.iterations, 3);
+    let script = r#"
+import sys, glob
+from tensorboard.backend.event_processing import event_accumulator as ea
+files = glob.glob(sys.argv[1] + "/events.out.tfevents.*")
+acc = ea.EventAccumulator(files[0]); acc.Reload()
+tags = set(acc.Tags()["scalars"])
+for t in sorted(tags):
+    ev = acc.Scalars(t)
+    print(t, len(ev), ev[-1].step, ev[-1].value)
+"#;
+    let out = run_python(script, &[&dir]);
+    for tag in [
+        "Train/mean_reward",
+        "Train/mean_episode_length",
+        "Loss/surrogate",
+        "Loss/value_function",
+        "Loss/learning_rate",
+        "Loss/teacher",
+        "Policy/mean_noise_std",
+        "Perf/total_fps",
+        "Perf/collection time",
+        "Perf/learning_time",
+        "Episode/terrain_level",
+    ] {
+        let line = out.lines().find(|l| l.starts_with(&format!("{tag} "))).unwrap_or_else(|| panic!("{tag} missing from:\n{out}"));
+        let parts: Vec<&str> = line[tag.len()..].split_whitespace().collect();
+        assert_eq!(parts[0], "3", "{tag}: one value per iteration");
+        assert_eq!(parts[1], "3", "{tag}: last step is the last iteration");
+        let v: f64 = parts[2].parse().unwrap();
+        assert!(v.is_finite(), "{tag} = {v}");
+    }
+    let teacher: f64 = out.lines().find(|l| l.starts_with("Loss/teacher ")).unwrap().split_whitespace().last().unwrap().parse().unwrap();
+    assert!(teacher > 0.0, "the teacher term is logged: {teacher}");
 }

@@ -1,51 +1,11 @@
 //! Training runs on real MuJoCo: reproducibility, resume, export, reference policies, teacher term.
-use anybipe_sim::{LocomotionEnv, TaskConfig};
+mod common;
+
+use anybipe_sim::TaskConfig;
+use common::*;
 use anybipe_train::onnx::OnnxPolicy;
 use anybipe_train::reference::{ReferencePolicy, from_spec};
 use anybipe_train::{TrainConfig, TrainError, TrainOptions, Trainer};
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..").canonicalize().unwrap()
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-/// A small, single-threaded point-foot task: 8 envs, short rollouts, small networks.
-fn small_env(extra_train: &str) -> LocomotionEnv {
-    let text = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap();
-    let mut doc: toml::Table = text.parse().unwrap();
-    let env = doc.get_mut("env").and_then(|v| v.as_table_mut()).unwrap();
-    env.insert("num_envs".into(), 8.into());
-    env.insert("threads".into(), 1.into());
-    let train: toml::Table = format!(
-        "num_steps_per_env = 8\nmax_iterations = 4\nsave_interval = 2\n{extra_train}\n[policy]\nactor_hidden_dims = [32, 16]\ncritic_hidden_dims = [32, 16]\n"
-    )
-    .parse()
-    .unwrap();
-    doc.insert("train".into(), toml::Value::Table(train));
-    let path = repo().join("tasks/pointfoot_flat.toml");
-    let (t, r) = TaskConfig::from_str(&path, &toml::to_string(&doc).unwrap()).unwrap();
-    LocomotionEnv::new(t, r).unwrap()
-}
-
-fn reward() -> Arc<dyn anybipe_sim::RewardFn> {
-    Arc::new(anybipe_rewards::reference::for_robot("pointfoot").unwrap())
-}
-
-fn train(dir: &Path, opts: TrainOptions, reference: Option<&str>, extra: &str) -> (Trainer, anybipe_train::Summary) {
-    let spec = reference.map(str::to_string);
-    let build = move |env: &LocomotionEnv, cfg: &TrainConfig| from_spec(spec.as_deref().unwrap(), env, &cfg.reference);
-    let opts = TrainOptions { out_dir: dir.to_path_buf(), ..opts };
-    let mut t = Trainer::new(small_env(extra), reward(), reference.map(|_| &build as _), opts).unwrap();
-    let s = t.run(&mut |_| {}).unwrap();
-    (t, s)
-}
 
 #[test]
 fn one_thread_and_a_fixed_seed_reproduce_a_run_bit_for_bit() {
@@ -172,9 +132,10 @@ fn the_teacher_term_pulls_the_policy_to_the_reference() {
 
 #[test]
 fn unknown_train_keys_are_errors_that_name_the_task_file() {
-    let text = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap() + "\n[train]\nnum_step_per_env = 3\n";
     let path = repo().join("tasks/pointfoot_flat.toml");
-    let (t, _) = TaskConfig::from_str(&path, &text).unwrap();
+    let mut doc: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+    doc.get_mut("train").and_then(|t| t.as_table_mut()).unwrap().insert("num_step_per_env".into(), 3.into());
+    let (t, _) = TaskConfig::from_str(&path, &toml::to_string(&doc).unwrap()).unwrap();
     let err = TrainConfig::from_task(&t.path, t.train.as_ref()).unwrap_err().to_string();
     assert!(err.contains("pointfoot_flat.toml") && err.contains("num_step_per_env") && err.contains("[train]"), "{err}");
 }
