@@ -42,7 +42,9 @@ fn reward_for(spec: &str, robot: &str) -> Result<Arc<dyn RewardFn>> {
             Some(r) => Ok(Arc::new(r)),
             None => bail!("robot `{robot}` has no built-in reference reward (shipped: pointfoot)"),
         },
-        other => bail!("--reward {other}: compiled reward candidates arrive with the reward-candidate issue; use --reward reference"),
+        other => bail!(
+            "--reward {other}: compiled reward candidates arrive with the reward-candidate issue; use --reward reference"
+        ),
     }
 }
 
@@ -57,11 +59,24 @@ pub fn run(args: TrainArgs) -> Result<()> {
         task.env.threads = t;
     }
     let reward = reward_for(&args.reward, &robot.name)?;
-    let env = LocomotionEnv::new(task, robot).with_context(|| format!("building the environment of {}", path.display()))?;
+    let env = LocomotionEnv::new(task, robot)
+        .with_context(|| format!("building the environment of {}", path.display()))?;
     let spec = args.reference.clone();
-    let build = move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| from_spec(spec.as_deref().unwrap_or(""), env, &cfg.reference);
-    let opts = TrainOptions { out_dir: args.out.clone(), resume: args.resume, stop_after: None, max_iterations: args.iterations };
-    let mut trainer = Trainer::new(env, reward, args.reference.as_ref().map(|_| &build as _), opts)?;
+    let build = move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| {
+        from_spec(spec.as_deref().unwrap_or(""), env, &cfg.reference)
+    };
+    let opts = TrainOptions {
+        out_dir: args.out.clone(),
+        resume: args.resume,
+        stop_after: None,
+        max_iterations: args.iterations,
+    };
+    let mut trainer = Trainer::new(
+        env,
+        reward,
+        args.reference.as_ref().map(|_| &build as _),
+        opts,
+    )?;
     println!("{}", trainer.describe());
     if trainer.iteration() > 0 {
         println!("resuming after iteration {}", trainer.iteration());
@@ -69,7 +84,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let total = trainer.cfg.max_iterations as u64;
     let bar = ProgressBar::new(total);
     bar.set_position(trainer.iteration() as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:30} it {pos}/{len}  {msg}  eta {eta}").expect("valid template"));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} it {pos}/{len}  {msg}  eta {eta}")
+            .expect("valid template"),
+    );
     let summary = trainer.run(&mut |log| {
         bar.set_position(log.iteration as u64);
         bar.set_message(format!(
@@ -88,10 +106,17 @@ pub fn run(args: TrainArgs) -> Result<()> {
     bar.finish_and_clear();
     let l = &summary.final_log;
     let total_s = summary.collection_s + summary.learning_s;
-    println!("trained {} iterations ({} env steps in total) in {:.1} s this session", summary.iterations, summary.total_steps, total_s);
-    println!("final: mean reward {:.3}, mean episode length {:.1} steps, success (E_train / episode) {:.3}, noise std {:.3}", l.mean_reward, l.mean_episode_length, l.mean_success, l.mean_std);
+    println!(
+        "trained {} iterations ({} env steps in total) in {:.1} s this session",
+        summary.iterations, summary.total_steps, total_s
+    );
+    println!(
+        "final: mean reward {:.3}, mean episode length {:.1} steps, success (E_train / episode) {:.3}, noise std {:.3}",
+        l.mean_reward, l.mean_episode_length, l.mean_success, l.mean_std
+    );
     if total_s > 0.0 {
-        let collect_other = summary.collection_s - summary.reward_s / trainer.env.threads().max(1) as f64;
+        let collect_other =
+            summary.collection_s - summary.reward_s / trainer.env.threads().max(1) as f64;
         println!(
             "cost split: collection {:.1} s ({:.0} %, of which reward evaluation {:.2} CPU-s), learning {:.1} s ({:.0} %)",
             summary.collection_s,

@@ -16,7 +16,10 @@ pub struct CodecError(pub String);
 
 impl From<CodecError> for SimError {
     fn from(e: CodecError) -> Self {
-        SimError::Model { path: Path::new("<snapshot>").to_path_buf(), message: e.0 }
+        SimError::Model {
+            path: Path::new("<snapshot>").to_path_buf(),
+            message: e.0,
+        }
     }
 }
 
@@ -53,7 +56,11 @@ impl<'a> Reader<'a> {
         T::get(self)
     }
     fn take(&mut self, n: usize) -> Result<&'a [u8], CodecError> {
-        let end = self.pos.checked_add(n).filter(|e| *e <= self.bytes.len()).ok_or_else(|| CodecError(format!("truncated at byte {}", self.pos)))?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|e| *e <= self.bytes.len())
+            .ok_or_else(|| CodecError(format!("truncated at byte {}", self.pos)))?;
         let out = &self.bytes[self.pos..end];
         self.pos = end;
         Ok(out)
@@ -138,9 +145,15 @@ impl Codec for String {
 /// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, then rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let tmp = dir.join(format!(".{}.part", path.file_name().and_then(|n| n.to_str()).unwrap_or("file")));
+    let tmp = dir.join(format!(
+        ".{}.part",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
+    ));
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;

@@ -62,6 +62,11 @@ impl Rng {
         2.0 * self.unit() - 1.0
     }
 
+    /// `n` draws uniform in [lo, hi).
+    pub fn uniform_vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+        (0..n).map(|_| self.uniform(lo, hi)).collect()
+    }
+
     /// Uniform integer in [0, n); n must be positive.
     pub fn below(&mut self, n: usize) -> usize {
         ((self.next_u64() >> 32) * n as u64 >> 32) as usize

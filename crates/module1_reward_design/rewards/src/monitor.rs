@@ -7,7 +7,12 @@ use anybipe_state::State;
 pub const TRACKING_SIGMA_SQ: f32 = 0.25;
 
 /// Names of the monitor terms, in order.
-pub const NAMES: [&str; 4] = ["survival", "tracking_lin_vel", "tracking_ang_vel", "success"];
+pub const NAMES: [&str; 4] = [
+    "survival",
+    "tracking_lin_vel",
+    "tracking_ang_vel",
+    "success",
+];
 
 /// Index of the success term (the environment estimator E_train's per-step value).
 pub const SUCCESS: usize = 3;
@@ -34,7 +39,12 @@ fn success(s: &State) -> f32 {
 /// The monitor terms. Summed times dt over an episode, `survival` is the survival time (s) and
 /// `success` is E_train in seconds; divided by the episode length both have upper bound 1.
 pub fn terms() -> FnTerms {
-    FnTerms::new(&[(NAMES[0], survival), (NAMES[1], tracking_lin), (NAMES[2], tracking_ang), (NAMES[3], success)])
+    FnTerms::new(&[
+        (NAMES[0], survival),
+        (NAMES[1], tracking_lin),
+        (NAMES[2], tracking_ang),
+        (NAMES[3], success),
+    ])
 }
 
 /// Names a reward term must not take (the monitor's).

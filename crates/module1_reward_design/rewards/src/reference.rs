@@ -24,11 +24,31 @@ macro_rules! reward_file {
 /// Namespace of the built-in reference rewards.
 pub struct Reference;
 
-reward_file!(pointfoot, "../../../../rewards/pointfoot.rs", [
-    tracking_lin_vel, tracking_ang_vel, survival, feet_air_time, no_fly, unbalance_feet_air_time,
-    unbalance_feet_height, feet_distance, collision, base_height, orientation, stand_still, torque_limits,
-    torques, dof_acc, action_rate, lin_vel_z, ang_vel_xy, feet_contact_forces,
-]);
+reward_file!(
+    pointfoot,
+    "../../../../rewards/pointfoot.rs",
+    [
+        tracking_lin_vel,
+        tracking_ang_vel,
+        survival,
+        feet_air_time,
+        no_fly,
+        unbalance_feet_air_time,
+        unbalance_feet_height,
+        feet_distance,
+        collision,
+        base_height,
+        orientation,
+        stand_still,
+        torque_limits,
+        torques,
+        dof_acc,
+        action_rate,
+        lin_vel_z,
+        ang_vel_xy,
+        feet_contact_forces,
+    ]
+);
 
 /// The reference reward of a shipped robot, by robot name; `None` for robots without one.
 pub fn for_robot(robot: &str) -> Option<FnTerms> {
@@ -60,7 +80,10 @@ mod tests {
     #[test]
     fn term_lists_match_the_reward_files() {
         let (_, src, names) = Reference::pointfoot();
-        assert_eq!(pub_fns(src), names.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        assert_eq!(
+            pub_fns(src),
+            names.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+        );
     }
 
     #[test]
@@ -81,6 +104,10 @@ mod tests {
         // Feet 2 cm apart are penalised.
         s.feet_pos = vec![[0.0, 0.01, 0.0], [0.0, -0.01, 0.0]];
         r.evaluate(&s, &mut out);
-        assert!((get(&out, "feet_distance") + 8.0).abs() < 1e-4, "{}", get(&out, "feet_distance"));
+        assert!(
+            (get(&out, "feet_distance") + 8.0).abs() < 1e-4,
+            "{}",
+            get(&out, "feet_distance")
+        );
     }
 }

@@ -11,7 +11,10 @@ pub struct FnTerms {
 impl FnTerms {
     /// Terms from (name, function) pairs, in order.
     pub fn new(terms: &[(&str, fn(&State) -> f32)]) -> Self {
-        Self { names: terms.iter().map(|(n, _)| n.to_string()).collect(), fns: terms.iter().map(|(_, f)| *f).collect() }
+        Self {
+            names: terms.iter().map(|(n, _)| n.to_string()).collect(),
+            fns: terms.iter().map(|(_, f)| *f).collect(),
+        }
     }
 }
 

@@ -42,7 +42,8 @@ fn activation_name(a: Activation) -> &'static str {
 }
 
 fn put_mlp(w: &mut Writer, m: &Mlp) {
-    w.put(&m.sizes).put(&activation_name(m.activation).to_string());
+    w.put(&m.sizes)
+        .put(&activation_name(m.activation).to_string());
 }
 
 fn get_mlp(r: &mut Reader) -> Result<Mlp, CodecError> {
@@ -70,10 +71,21 @@ impl Checkpoint {
         put_mlp(&mut w, &self.ac.critic);
         w.put(&self.ac.params);
         let a = &self.adam;
-        w.put(&a.lr).put(&a.beta1).put(&a.beta2).put(&a.eps).put(&a.t).put(&a.m).put(&a.v);
-        w.put(&self.obs_norm).put(&self.critic_norm).put(&self.rng).put(&self.env);
+        w.put(&a.lr)
+            .put(&a.beta1)
+            .put(&a.beta2)
+            .put(&a.eps)
+            .put(&a.t)
+            .put(&a.m)
+            .put(&a.v);
+        w.put(&self.obs_norm)
+            .put(&self.critic_norm)
+            .put(&self.rng)
+            .put(&self.env);
         w.put(&self.total_steps).put(&self.total_seconds);
-        w.put(&self.recent_returns).put(&self.recent_lengths).put(&self.recent_success);
+        w.put(&self.recent_returns)
+            .put(&self.recent_lengths)
+            .put(&self.recent_success);
         w.put(&self.obs_names).put(&self.config);
         write_atomic(path, &w.bytes).map_err(|e| TrainError::io(path, e))
     }
@@ -81,11 +93,17 @@ impl Checkpoint {
     /// Reads a checkpoint, naming the file on any problem.
     pub fn load(path: &Path) -> Result<Self, TrainError> {
         let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
-        let bad = |m: String| TrainError::Checkpoint { path: path.to_path_buf(), message: m };
+        let bad = |m: String| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            message: m,
+        };
         let mut r = Reader::new(&bytes);
         let magic: String = r.get().map_err(|e| bad(e.0))?;
         if magic != MAGIC {
-            return Err(bad(format!("not an anybipe checkpoint (header `{}`)", magic.chars().take(40).collect::<String>())));
+            return Err(bad(format!(
+                "not an anybipe checkpoint (header `{}`)",
+                magic.chars().take(40).collect::<String>()
+            )));
         }
         let read = |r: &mut Reader| -> Result<Self, CodecError> {
             let iteration = r.get()?;
@@ -93,12 +111,26 @@ impl Checkpoint {
             let critic = get_mlp(r)?;
             let params: Vec<f32> = r.get()?;
             if params.len() != actor.num_params() + critic.num_params() + actor.output_size() {
-                return Err(CodecError("parameter count does not match the networks".into()));
+                return Err(CodecError(
+                    "parameter count does not match the networks".into(),
+                ));
             }
-            let adam = Adam { lr: r.get()?, beta1: r.get()?, beta2: r.get()?, eps: r.get()?, t: r.get()?, m: r.get()?, v: r.get()? };
+            let adam = Adam {
+                lr: r.get()?,
+                beta1: r.get()?,
+                beta2: r.get()?,
+                eps: r.get()?,
+                t: r.get()?,
+                m: r.get()?,
+                v: r.get()?,
+            };
             Ok(Self {
                 iteration,
-                ac: ActorCritic { actor, critic, params },
+                ac: ActorCritic {
+                    actor,
+                    critic,
+                    params,
+                },
                 adam,
                 obs_norm: r.get()?,
                 critic_norm: r.get()?,
@@ -123,7 +155,11 @@ impl Checkpoint {
             .filter_map(|e| e.ok())
             .filter_map(|e| {
                 let name = e.file_name().into_string().ok()?;
-                let it: usize = name.strip_prefix("model_")?.strip_suffix(".ckpt")?.parse().ok()?;
+                let it: usize = name
+                    .strip_prefix("model_")?
+                    .strip_suffix(".ckpt")?
+                    .parse()
+                    .ok()?;
                 Some((it, e.path()))
             })
             .max_by_key(|(it, _)| *it)

@@ -55,7 +55,12 @@ pub struct PolicyConfig {
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        Self { actor_hidden_dims: vec![512, 256, 128], critic_hidden_dims: vec![512, 256, 128], activation: Activation::Elu, init_noise_std: 1.0 }
+        Self {
+            actor_hidden_dims: vec![512, 256, 128],
+            critic_hidden_dims: vec![512, 256, 128],
+            activation: Activation::Elu,
+            init_noise_std: 1.0,
+        }
     }
 }
 
@@ -129,7 +134,14 @@ pub struct ReferenceConfig {
 
 impl Default for ReferenceConfig {
     fn default() -> Self {
-        Self { beta: 0.5, beta_decay_iterations: 0, obs_names: Vec::new(), sine_frequency: 1.25, sine_amplitudes: Vec::new(), sine_phases: Vec::new() }
+        Self {
+            beta: 0.5,
+            beta_decay_iterations: 0,
+            obs_names: Vec::new(),
+            sine_frequency: 1.25,
+            sine_amplitudes: Vec::new(),
+            sine_phases: Vec::new(),
+        }
     }
 }
 
@@ -151,21 +163,33 @@ impl TrainConfig {
             None => TrainConfig::default(),
             Some(t) => toml::Value::Table(t.clone())
                 .try_into()
-                .map_err(|e: toml::de::Error| TrainError::Config { path: path.to_path_buf(), message: format!("[train]: {}", e.message()) })?,
+                .map_err(|e: toml::de::Error| TrainError::Config {
+                    path: path.to_path_buf(),
+                    message: format!("[train]: {}", e.message()),
+                })?,
         };
         cfg.check(path)?;
         Ok(cfg)
     }
 
     fn check(&self, path: &Path) -> Result<(), TrainError> {
-        let bad = |key: &str, msg: &str| Err(TrainError::Config { path: path.to_path_buf(), message: format!("`train.{key}`: {msg}") });
+        let bad = |key: &str, msg: &str| {
+            Err(TrainError::Config {
+                path: path.to_path_buf(),
+                message: format!("`train.{key}`: {msg}"),
+            })
+        };
         if self.num_steps_per_env == 0 {
             return bad("num_steps_per_env", "must be at least 1");
         }
         if self.algorithm.num_mini_batches == 0 || self.algorithm.num_learning_epochs == 0 {
-            return bad("algorithm.num_mini_batches", "epochs and minibatches must be at least 1");
+            return bad(
+                "algorithm.num_mini_batches",
+                "epochs and minibatches must be at least 1",
+            );
         }
-        if self.policy.actor_hidden_dims.contains(&0) || self.policy.critic_hidden_dims.contains(&0) {
+        if self.policy.actor_hidden_dims.contains(&0) || self.policy.critic_hidden_dims.contains(&0)
+        {
             return bad("policy.actor_hidden_dims", "layer widths must be positive");
         }
         if !(self.policy.init_noise_std > 0.0) {
@@ -174,7 +198,9 @@ impl TrainConfig {
         if !(self.algorithm.learning_rate > 0.0) {
             return bad("algorithm.learning_rate", "must be positive");
         }
-        if !(0.0..=1.0).contains(&self.algorithm.gamma) || !(0.0..=1.0).contains(&self.algorithm.lam) {
+        if !(0.0..=1.0).contains(&self.algorithm.gamma)
+            || !(0.0..=1.0).contains(&self.algorithm.lam)
+        {
             return bad("algorithm.gamma", "gamma and lam must lie in [0, 1]");
         }
         if self.reference.beta < 0.0 {

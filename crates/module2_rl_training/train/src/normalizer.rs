@@ -15,7 +15,13 @@ pub struct Normalizer {
 
 impl Normalizer {
     pub fn new(n: usize, enabled: bool) -> Self {
-        Self { mean: vec![0.0; n], var: vec![1.0; n], count: 0.0, eps: 1e-2, enabled }
+        Self {
+            mean: vec![0.0; n],
+            var: vec![1.0; n],
+            count: 0.0,
+            eps: 1e-2,
+            enabled,
+        }
     }
 
     /// Folds a batch [batch x n] into the statistics (parallel-variance formula).
@@ -52,29 +58,55 @@ impl Normalizer {
         }
         let n = self.mean.len();
         let (mean, inv) = self.mean_and_inv_std();
-        out.extend(x.iter().enumerate().map(|(k, v)| (v - mean[k % n]) * inv[k % n]));
+        out.extend(
+            x.iter()
+                .enumerate()
+                .map(|(k, v)| (v - mean[k % n]) * inv[k % n]),
+        );
     }
 
     /// Mean and 1/(std + eps) as f32.
     pub fn mean_and_inv_std(&self) -> (Vec<f32>, Vec<f32>) {
-        (self.mean.iter().map(|m| *m as f32).collect(), self.var.iter().map(|v| 1.0 / (v.sqrt() as f32 + self.eps)).collect())
+        (
+            self.mean.iter().map(|m| *m as f32).collect(),
+            self.var
+                .iter()
+                .map(|v| 1.0 / (v.sqrt() as f32 + self.eps))
+                .collect(),
+        )
     }
 
     /// Mean and std as f32 (for the ONNX export, which divides by std + eps).
     pub fn mean_and_std(&self) -> (Vec<f32>, Vec<f32>) {
         if !self.enabled {
-            return (vec![0.0; self.mean.len()], vec![1.0 - self.eps; self.mean.len()]);
+            return (
+                vec![0.0; self.mean.len()],
+                vec![1.0 - self.eps; self.mean.len()],
+            );
         }
-        (self.mean.iter().map(|m| *m as f32).collect(), self.var.iter().map(|v| v.sqrt() as f32).collect())
+        (
+            self.mean.iter().map(|m| *m as f32).collect(),
+            self.var.iter().map(|v| v.sqrt() as f32).collect(),
+        )
     }
 }
 
 impl Codec for Normalizer {
     fn put(&self, w: &mut Writer) {
-        w.put(&self.mean).put(&self.var).put(&self.count).put(&self.eps).put(&self.enabled);
+        w.put(&self.mean)
+            .put(&self.var)
+            .put(&self.count)
+            .put(&self.eps)
+            .put(&self.enabled);
     }
     fn get(r: &mut Reader) -> Result<Self, CodecError> {
-        Ok(Self { mean: r.get()?, var: r.get()?, count: r.get()?, eps: r.get()?, enabled: r.get()? })
+        Ok(Self {
+            mean: r.get()?,
+            var: r.get()?,
+            count: r.get()?,
+            eps: r.get()?,
+            enabled: r.get()?,
+        })
     }
 }
 

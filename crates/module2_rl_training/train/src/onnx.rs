@@ -766,26 +766,7 @@ impl OnnxPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Small deterministic generator (SplitMix64) so the tests need no `rand`.
-    struct Rng(u64);
-    impl Rng {
-        fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-        /// Uniform in [lo, hi).
-        fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-            let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-            lo + (hi - lo) * u
-        }
-        fn vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
-            (0..n).map(|_| self.uniform(lo, hi)).collect()
-        }
-    }
+    use anybipe_sim::rng::Rng;
 
     struct Actor {
         sizes: Vec<usize>,
@@ -805,20 +786,20 @@ mod tests {
             clip: Option<f32>,
             seed: u64,
         ) -> Self {
-            let mut rng = Rng(seed);
+            let mut rng = Rng::new(seed, 0);
             let mut params = Vec::new();
             for w in sizes.windows(2) {
                 let s = (1.0 / w[0] as f32).sqrt() * 1.7;
-                params.extend(rng.vec(w[0] * w[1], -s, s));
-                params.extend(rng.vec(w[1], -0.3, 0.3));
+                params.extend(rng.uniform_vec(w[0] * w[1], -s, s));
+                params.extend(rng.uniform_vec(w[1], -0.3, 0.3));
             }
             let n = sizes[0];
             Actor {
                 sizes: sizes.to_vec(),
                 activation,
                 params,
-                mean: rng.vec(n, -1.0, 1.0),
-                std: rng.vec(n, 0.2, 2.0),
+                mean: rng.uniform_vec(n, -1.0, 1.0),
+                std: rng.uniform_vec(n, 0.2, 2.0),
                 eps: 1e-2,
                 clip,
                 names: (0..n).map(|i| format!("obs_{i}")).collect(),
@@ -899,8 +880,8 @@ mod tests {
     fn check_against_reference(actor: &Actor, policy: &OnnxPolicy, batch: usize, seed: u64) {
         let n = actor.sizes[0];
         let m = *actor.sizes.last().unwrap();
-        let mut rng = Rng(seed);
-        let obs = rng.vec(batch * n, -3.0, 3.0);
+        let mut rng = Rng::new(seed, 0);
+        let obs = rng.uniform_vec(batch * n, -3.0, 3.0);
         let mut out = vec![123.0; 5];
         policy.run(&obs, batch, &mut out).unwrap();
         assert_eq!(out.len(), batch * m);

@@ -9,9 +9,9 @@ use crate::onnx::{ActorExport, OnnxActivation, export_actor};
 use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
 use crate::reference::ReferencePolicy;
 use crate::tensorboard::EventWriter;
+use anybipe_rewards::monitor;
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
-use anybipe_rewards::monitor;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -104,7 +104,9 @@ impl Trainer {
     pub fn new(
         mut env: LocomotionEnv,
         reward: Arc<dyn RewardFn>,
-        reference: Option<&dyn Fn(&LocomotionEnv, &TrainConfig) -> Result<Box<dyn ReferencePolicy>, TrainError>>,
+        reference: Option<
+            &dyn Fn(&LocomotionEnv, &TrainConfig) -> Result<Box<dyn ReferencePolicy>, TrainError>,
+        >,
         opts: TrainOptions,
     ) -> Result<Self, TrainError> {
         let task_path = env.task().path.clone();
@@ -118,19 +120,47 @@ impl Trainer {
             Some(build) => Some(build(&env, &cfg)?),
             None => None,
         };
-        let (no, nc, na) = (env.layout().num_obs(), env.layout().num_privileged(), env.num_actions());
+        let (no, nc, na) = (
+            env.layout().num_obs(),
+            env.layout().num_privileged(),
+            env.num_actions(),
+        );
         let mut rng = Rng::new(cfg.seed, 0x7a1);
         let p = &cfg.policy;
-        let ac = ActorCritic::new(no, nc, na, &p.actor_hidden_dims, &p.critic_hidden_dims, p.activation, p.init_noise_std, &mut rng);
-        let threads = if cfg.threads == 0 { env.threads() } else { cfg.threads };
-        let par = if threads <= 1 { Par::Seq } else { Par::Threads(threads) };
+        let ac = ActorCritic::new(
+            no,
+            nc,
+            na,
+            &p.actor_hidden_dims,
+            &p.critic_hidden_dims,
+            p.activation,
+            p.init_noise_std,
+            &mut rng,
+        );
+        let threads = if cfg.threads == 0 {
+            env.threads()
+        } else {
+            cfg.threads
+        };
+        let par = if threads <= 1 {
+            Par::Seq
+        } else {
+            Par::Threads(threads)
+        };
         std::fs::create_dir_all(&opts.out_dir).map_err(|e| TrainError::io(&opts.out_dir, e))?;
         let writer = EventWriter::create(&opts.out_dir)?;
         let mut t = Self {
             ppo: Ppo::new(cfg.algorithm.clone(), ac.params.len()),
             obs_norm: Normalizer::new(no, cfg.empirical_normalization),
             critic_norm: Normalizer::new(nc, cfg.empirical_normalization),
-            rollout: Rollout::new(env.num_envs(), cfg.num_steps_per_env, no, nc, na, reference.is_some()),
+            rollout: Rollout::new(
+                env.num_envs(),
+                cfg.num_steps_per_env,
+                no,
+                nc,
+                na,
+                reference.is_some(),
+            ),
             ac,
             rng,
             reference,
@@ -165,7 +195,9 @@ impl Trainer {
             self.env.num_envs(),
             self.env.threads(),
             self.env.term_names().join(", "),
-            self.reference.as_ref().map_or("none".into(), |r| r.describe()),
+            self.reference
+                .as_ref()
+                .map_or("none".into(), |r| r.describe()),
             self.cfg.to_toml()
         )
     }
@@ -176,16 +208,25 @@ impl Trainer {
     }
 
     /// Runs to `max_iterations` (or `stop_after`), calling `progress` after each iteration.
-    pub fn run(&mut self, progress: &mut (dyn FnMut(&IterationLog) + Send)) -> Result<Summary, TrainError> {
+    pub fn run(
+        &mut self,
+        progress: &mut (dyn FnMut(&IterationLog) + Send),
+    ) -> Result<Summary, TrainError> {
         let pool = self.env.pool();
         pool.install(|| self.run_inner(progress))
     }
 
-    fn run_inner(&mut self, progress: &mut (dyn FnMut(&IterationLog) + Send)) -> Result<Summary, TrainError> {
+    fn run_inner(
+        &mut self,
+        progress: &mut (dyn FnMut(&IterationLog) + Send),
+    ) -> Result<Summary, TrainError> {
         if self.iteration == 0 {
             self.writer.add_text("config", 0, &self.describe())?;
         }
-        let end = self.opts.stop_after.map_or(self.cfg.max_iterations, |s| s.min(self.cfg.max_iterations));
+        let end = self
+            .opts
+            .stop_after
+            .map_or(self.cfg.max_iterations, |s| s.min(self.cfg.max_iterations));
         let mut summary = Summary::default();
         let start_it = self.iteration;
         let mut last_ckpt = None;
@@ -197,7 +238,10 @@ impl Trainer {
             progress(&log);
             let done = self.iteration == end;
             if self.iteration % self.cfg.save_interval.max(1) == 0 || done {
-                let path = self.opts.out_dir.join(Checkpoint::file_name(self.iteration));
+                let path = self
+                    .opts
+                    .out_dir
+                    .join(Checkpoint::file_name(self.iteration));
                 self.checkpoint().save(&path)?;
                 last_ckpt = Some(path);
             }
@@ -228,7 +272,8 @@ impl Trainer {
         let mut finished = 0usize;
         let episode_s = self.env.task().env.episode_length_s as f32;
         let gamma = self.cfg.algorithm.gamma;
-        let (mut obs_n, mut cobs_n, mut mu, mut values, mut scratch) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut obs_n, mut cobs_n, mut mu, mut values, mut scratch) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut actions = vec![0.0f32; n * na];
         for t in 0..self.cfg.num_steps_per_env {
             let out = self.env.output();
@@ -238,10 +283,28 @@ impl Trainer {
             self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
             if let Some(reference) = self.reference.as_mut() {
                 let raw = out.obs.to_vec();
-                reference.act(&self.env, &raw, &mut self.rollout.ref_actions[t * n * na..(t + 1) * n * na])?;
+                reference.act(
+                    &self.env,
+                    &raw,
+                    &mut self.rollout.ref_actions[t * n * na..(t + 1) * n * na],
+                )?;
             }
-            self.ac.actor.infer(self.ac.actor_params(), &obs_n, n, &mut mu, &mut scratch, self.par);
-            self.ac.critic.infer(self.ac.critic_params(), &cobs_n, n, &mut values, &mut scratch, self.par);
+            self.ac.actor.infer(
+                self.ac.actor_params(),
+                &obs_n,
+                n,
+                &mut mu,
+                &mut scratch,
+                self.par,
+            );
+            self.ac.critic.infer(
+                self.ac.critic_params(),
+                &cobs_n,
+                n,
+                &mut values,
+                &mut scratch,
+                self.par,
+            );
             let base = t * n;
             for e in 0..n {
                 let mut logp = -log_norm;
@@ -260,7 +323,11 @@ impl Trainer {
             let out = self.env.step(&actions);
             for e in 0..n {
                 // Time-outs are not failures: bootstrap with the value (rsl_rl).
-                let bootstrap = if out.time_outs[e] { gamma * values[e] } else { 0.0 };
+                let bootstrap = if out.time_outs[e] {
+                    gamma * values[e]
+                } else {
+                    0.0
+                };
                 self.rollout.rewards[base + e] = out.rewards[e] + bootstrap;
                 self.rollout.dones[base + e] = out.dones[e];
             }
@@ -274,28 +341,54 @@ impl Trainer {
                 }
                 push(&mut self.recent_returns, f.total_reward);
                 push(&mut self.recent_lengths, f.steps as f32);
-                push(&mut self.recent_success, f.monitor_sums[monitor::SUCCESS] / episode_s);
+                push(
+                    &mut self.recent_success,
+                    f.monitor_sums[monitor::SUCCESS] / episode_s,
+                );
             }
         }
         let out = self.env.output();
         self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
-        self.ac.critic.infer(self.ac.critic_params(), &cobs_n, n, &mut values, &mut scratch, self.par);
+        self.ac.critic.infer(
+            self.ac.critic_params(),
+            &cobs_n,
+            n,
+            &mut values,
+            &mut scratch,
+            self.par,
+        );
         let a = &self.cfg.algorithm;
-        self.rollout.compute_returns(&values, a.gamma, a.lam, a.normalize_advantage);
+        self.rollout
+            .compute_returns(&values, a.gamma, a.lam, a.normalize_advantage);
         let collection_s = it_start.elapsed().as_secs_f64();
         let learn_start = Instant::now();
-        let beta = if self.reference.is_some() { self.cfg.reference.beta_at(self.iteration) } else { 0.0 };
-        let losses = self.ppo.update(&mut self.ac, &self.rollout, beta, &mut self.rng, self.par);
+        let beta = if self.reference.is_some() {
+            self.cfg.reference.beta_at(self.iteration)
+        } else {
+            0.0
+        };
+        let losses = self
+            .ppo
+            .update(&mut self.ac, &self.rollout, beta, &mut self.rng, self.par);
         let learning_s = learn_start.elapsed().as_secs_f64();
         if !self.ac.params.iter().all(|p| p.is_finite()) {
-            return Err(TrainError::Diverged { iteration: self.iteration, what: "a network parameter is NaN or infinite".into() });
+            return Err(TrainError::Diverged {
+                iteration: self.iteration,
+                what: "a network parameter is NaN or infinite".into(),
+            });
         }
         self.iteration += 1;
         let steps = (n * self.cfg.num_steps_per_env) as u64;
         self.total_steps += steps;
         let total_s = collection_s + learning_s;
         self.total_seconds += total_s;
-        let mean = |q: &VecDeque<f32>| if q.is_empty() { 0.0 } else { q.iter().sum::<f32>() / q.len() as f32 };
+        let mean = |q: &VecDeque<f32>| {
+            if q.is_empty() {
+                0.0
+            } else {
+                q.iter().sum::<f32>() / q.len() as f32
+            }
+        };
         let remaining = self.cfg.max_iterations.saturating_sub(self.iteration) as f64;
         let log = IterationLog {
             iteration: self.iteration,
@@ -318,17 +411,31 @@ impl Trainer {
         Ok(log)
     }
 
-    fn write_logs(&mut self, log: &IterationLog, sums: &[f64], monitor_sums: &[f64], finished: usize) -> Result<(), TrainError> {
+    fn write_logs(
+        &mut self,
+        log: &IterationLog,
+        sums: &[f64],
+        monitor_sums: &[f64],
+        finished: usize,
+    ) -> Result<(), TrainError> {
         let w = &mut self.writer;
         let it = log.iteration as i64;
         let episode_s = self.env.task().env.episode_length_s;
         if finished > 0 {
             // legged_gym logs each term's mean episode sum divided by the episode length.
             for (name, s) in self.env.term_names().iter().zip(sums) {
-                w.add_scalar(&format!("Episode/rew_{name}"), it, (s / finished as f64 / episode_s) as f32)?;
+                w.add_scalar(
+                    &format!("Episode/rew_{name}"),
+                    it,
+                    (s / finished as f64 / episode_s) as f32,
+                )?;
             }
             for (name, s) in monitor::NAMES.iter().zip(monitor_sums) {
-                w.add_scalar(&format!("Episode/gt_{name}"), it, (s / finished as f64 / episode_s) as f32)?;
+                w.add_scalar(
+                    &format!("Episode/gt_{name}"),
+                    it,
+                    (s / finished as f64 / episode_s) as f32,
+                )?;
             }
         }
         w.add_scalar("Episode/terrain_level", it, log.terrain_level as f32)?;
@@ -371,7 +478,10 @@ impl Trainer {
 
     fn restore(&mut self, path: &Path) -> Result<(), TrainError> {
         let ck = Checkpoint::load(path)?;
-        let bad = |m: &str| TrainError::Checkpoint { path: path.to_path_buf(), message: m.to_string() };
+        let bad = |m: &str| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            message: m.to_string(),
+        };
         if ck.ac.actor != self.ac.actor || ck.ac.critic != self.ac.critic {
             return Err(bad("its networks differ from this task's [train.policy]"));
         }
@@ -417,7 +527,14 @@ impl Trainer {
         let mut normed = Vec::new();
         self.obs_norm.apply(obs, &mut normed);
         let (mut out, mut scratch) = (Vec::new(), Vec::new());
-        self.ac.actor.infer(self.ac.actor_params(), &normed, batch, &mut out, &mut scratch, Par::Seq);
+        self.ac.actor.infer(
+            self.ac.actor_params(),
+            &normed,
+            batch,
+            &mut out,
+            &mut scratch,
+            Par::Seq,
+        );
         out
     }
 }

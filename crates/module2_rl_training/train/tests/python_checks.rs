@@ -13,6 +13,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use anybipe_sim::rng::Rng;
 use anybipe_train::onnx::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
 use anybipe_train::tensorboard::EventWriter;
 
@@ -163,22 +164,6 @@ fn fixtures() -> PathBuf {
         .join("fixtures")
 }
 
-/// SplitMix64: deterministic numbers without a `rand` dependency.
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 40) as f32 / (1u64 << 24) as f32)
-    }
-    fn vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
-        (0..n).map(|_| self.uniform(lo, hi)).collect()
-    }
-}
-
 /// Writes a row-major matrix as text, one row per line (exact: `{:?}` round-trips f32).
 fn write_matrix(path: &Path, data: &[f32], cols: usize) {
     let mut s = String::new();
@@ -226,20 +211,20 @@ struct Actor {
 
 impl Actor {
     fn random(sizes: &[usize], activation: OnnxActivation, clip: Option<f32>, seed: u64) -> Self {
-        let mut rng = Rng(seed);
+        let mut rng = Rng::new(seed, 0);
         let mut params = Vec::new();
         for w in sizes.windows(2) {
             let s = 1.7 / (w[0] as f32).sqrt();
-            params.extend(rng.vec(w[0] * w[1], -s, s));
-            params.extend(rng.vec(w[1], -0.3, 0.3));
+            params.extend(rng.uniform_vec(w[0] * w[1], -s, s));
+            params.extend(rng.uniform_vec(w[1], -0.3, 0.3));
         }
         let n = sizes[0];
         Actor {
             sizes: sizes.to_vec(),
             activation,
             params,
-            mean: rng.vec(n, -1.0, 1.0),
-            std: rng.vec(n, 0.2, 2.0),
+            mean: rng.uniform_vec(n, -1.0, 1.0),
+            std: rng.uniform_vec(n, 0.2, 2.0),
             eps: 1e-2,
             clip,
             names: (0..n).map(|i| format!("o{i}")).collect(),
@@ -495,7 +480,7 @@ fn onnx_checker_and_reference_evaluator_accept_our_export() {
         let model = dir.join(format!("actor_{activation:?}.onnx"));
         export_actor(&model, &actor.export()).unwrap();
         let batch = 37;
-        let obs = Rng(seed + 100).vec(batch * n_in, -3.0, 3.0);
+        let obs = Rng::new(seed + 100, 0).uniform_vec(batch * n_in, -3.0, 3.0);
         let obs_path = dir.join(format!("obs_{activation:?}.txt"));
         let out_path = dir.join(format!("out_{activation:?}.txt"));
         write_matrix(&obs_path, &obs, n_in);
@@ -578,7 +563,7 @@ fn onnx_helper_policy_runs_in_tract_like_numpy() {
     let checked_in = OnnxPolicy::load(&fixtures().join("foreign_policy.onnx")).unwrap();
 
     for batch in [1usize, 37] {
-        let obs = Rng(batch as u64).vec(batch * 30, -2.5, 2.5);
+        let obs = Rng::new(batch as u64, 0).uniform_vec(batch * 30, -2.5, 2.5);
         let obs_path = dir.join(format!("obs_{batch}.txt"));
         let out_path = dir.join(format!("out_{batch}.txt"));
         write_matrix(&obs_path, &obs, 30);
@@ -645,7 +630,15 @@ mod common;
 #[test]
 fn tensorboard_reads_a_training_run_with_rsl_rl_tags() {
     let dir = common::out_dir("tb_run");
-    let (_, s) = common::train(&dir, anybipe_train::TrainOptions { stop_after: Some(3), ..Default::default() }, Some("sine"), "[reference]\nbeta = 0.5\n");
+    let (_, s) = common::train(
+        &dir,
+        anybipe_train::TrainOptions {
+            stop_after: Some(3),
+            ..Default::default()
+        },
+        Some("sine"),
+        "[reference]\nbeta = 0.5\n",
+    );
     assert_eq!(s.iterations, 3);
     let script = r#"
 import sys, glob
@@ -671,13 +664,24 @@ for t in sorted(tags):
         "Perf/learning_time",
         "Episode/terrain_level",
     ] {
-        let line = out.lines().find(|l| l.starts_with(&format!("{tag} "))).unwrap_or_else(|| panic!("{tag} missing from:\n{out}"));
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(&format!("{tag} ")))
+            .unwrap_or_else(|| panic!("{tag} missing from:\n{out}"));
         let parts: Vec<&str> = line[tag.len()..].split_whitespace().collect();
         assert_eq!(parts[0], "3", "{tag}: one value per iteration");
         assert_eq!(parts[1], "3", "{tag}: last step is the last iteration");
         let v: f64 = parts[2].parse().unwrap();
         assert!(v.is_finite(), "{tag} = {v}");
     }
-    let teacher: f64 = out.lines().find(|l| l.starts_with("Loss/teacher ")).unwrap().split_whitespace().last().unwrap().parse().unwrap();
+    let teacher: f64 = out
+        .lines()
+        .find(|l| l.starts_with("Loss/teacher "))
+        .unwrap()
+        .split_whitespace()
+        .last()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!(teacher > 0.0, "the teacher term is logged: {teacher}");
 }

@@ -2,17 +2,22 @@
 mod common;
 
 use anybipe_sim::TaskConfig;
-use common::*;
 use anybipe_train::onnx::OnnxPolicy;
 use anybipe_train::reference::{ReferencePolicy, from_spec};
 use anybipe_train::{TrainConfig, TrainError, TrainOptions, Trainer};
+use common::*;
 
 #[test]
 fn one_thread_and_a_fixed_seed_reproduce_a_run_bit_for_bit() {
     let (a, _) = train(&out_dir("repro_a"), TrainOptions::default(), None, "");
     let (b, _) = train(&out_dir("repro_b"), TrainOptions::default(), None, "");
     assert_eq!(a.ac.params, b.ac.params);
-    let (c, _) = train(&out_dir("repro_c"), TrainOptions::default(), None, "seed = 2\n");
+    let (c, _) = train(
+        &out_dir("repro_c"),
+        TrainOptions::default(),
+        None,
+        "seed = 2\n",
+    );
     assert_ne!(a.ac.params, c.ac.params, "another seed trains differently");
 }
 
@@ -21,19 +26,46 @@ fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
     let (whole, s) = train(&out_dir("whole"), TrainOptions::default(), None, "");
     assert_eq!(s.iterations, 4);
     let dir = out_dir("resumed");
-    let (half, s) = train(&dir, TrainOptions { stop_after: Some(2), ..Default::default() }, None, "");
+    let (half, s) = train(
+        &dir,
+        TrainOptions {
+            stop_after: Some(2),
+            ..Default::default()
+        },
+        None,
+        "",
+    );
     assert_eq!((s.iterations, half.iteration()), (2, 2));
     assert!(dir.join("model_2.ckpt").exists());
-    let (resumed, s) = train(&dir, TrainOptions { resume: true, ..Default::default() }, None, "");
+    let (resumed, s) = train(
+        &dir,
+        TrainOptions {
+            resume: true,
+            ..Default::default()
+        },
+        None,
+        "",
+    );
     assert_eq!(s.iterations, 2, "resumed after iteration 2");
-    assert_eq!(resumed.ac.params, whole.ac.params, "bit-identical to the uninterrupted run");
+    assert_eq!(
+        resumed.ac.params, whole.ac.params,
+        "bit-identical to the uninterrupted run"
+    );
     assert!(dir.join("model_4.ckpt").exists() && dir.join("policy.onnx").exists());
 }
 
 #[test]
 fn the_exported_onnx_policy_matches_our_forward_pass() {
     let dir = out_dir("export");
-    let (t, s) = train(&dir, TrainOptions { stop_after: Some(1), ..Default::default() }, None, "");
+    let (t, s) = train(
+        &dir,
+        TrainOptions {
+            stop_after: Some(1),
+            ..Default::default()
+        },
+        None,
+        "",
+    );
     let onnx = OnnxPolicy::load(s.onnx.as_ref().unwrap()).unwrap();
     assert_eq!((onnx.input_name(), onnx.output_name()), ("obs", "actions"));
     assert_eq!(onnx.obs_names().unwrap(), t.env.layout().policy);
@@ -43,7 +75,10 @@ fn the_exported_onnx_policy_matches_our_forward_pass() {
         let mut out = Vec::new();
         onnx.run(&obs[..batch * 30], batch, &mut out).unwrap();
         for (a, b) in out.iter().zip(&ours) {
-            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "onnx {a} vs ours {b}");
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                "onnx {a} vs ours {b}"
+            );
         }
     }
 }
@@ -53,8 +88,17 @@ fn every_reference_kind_acts_on_the_batch() {
     let env = small_env("");
     let cfg = TrainConfig::default().reference;
     let ckpt_dir = out_dir("ref_ckpt");
-    let (_, s) = train(&ckpt_dir, TrainOptions { stop_after: Some(1), ..Default::default() }, None, "");
-    let foreign = repo().join("crates/module2_rl_training/train/tests/fixtures/foreign_policy.onnx");
+    let (_, s) = train(
+        &ckpt_dir,
+        TrainOptions {
+            stop_after: Some(1),
+            ..Default::default()
+        },
+        None,
+        "",
+    );
+    let foreign =
+        repo().join("crates/module2_rl_training/train/tests/fixtures/foreign_policy.onnx");
     let specs = [
         "pd".to_string(),
         "sine".to_string(),
@@ -64,7 +108,8 @@ fn every_reference_kind_acts_on_the_batch() {
     ];
     let obs = env.output().obs.to_vec();
     for spec in &specs {
-        let mut r: Box<dyn ReferencePolicy> = from_spec(spec, &env, &cfg).unwrap_or_else(|e| panic!("{spec}: {e}"));
+        let mut r: Box<dyn ReferencePolicy> =
+            from_spec(spec, &env, &cfg).unwrap_or_else(|e| panic!("{spec}: {e}"));
         let mut out = vec![f32::NAN; 8 * 6];
         r.act(&env, &obs, &mut out).unwrap();
         assert!(out.iter().all(|x| x.is_finite()), "{spec}: {out:?}");
@@ -77,16 +122,34 @@ fn every_reference_kind_acts_on_the_batch() {
     let mut reversed_out = vec![0.0; 48];
     r.act(&env, &obs, &mut reversed_out).unwrap();
     let mut plain_out = vec![0.0; 48];
-    from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg).unwrap().act(&env, &obs, &mut plain_out).unwrap();
-    assert_ne!(reversed_out, plain_out, "the declared order reaches the ONNX input");
+    from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg)
+        .unwrap()
+        .act(&env, &obs, &mut plain_out)
+        .unwrap();
+    assert_ne!(
+        reversed_out, plain_out,
+        "the declared order reaches the ONNX input"
+    );
     // Unknown names and wrong sizes are refused with a message that names them.
     cfg2.obs_names[0] = "no_such_entry".into();
-    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).err().unwrap().to_string();
+    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("no_such_entry"), "{err}");
     cfg2.obs_names.truncate(5);
-    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).err().unwrap().to_string();
-    assert!(err.contains("30 entries") && err.contains("5 observation names"), "{err}");
-    assert!(matches!(from_spec("mpc", &env, &cfg), Err(TrainError::Reference { .. })));
+    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("30 entries") && err.contains("5 observation names"),
+        "{err}"
+    );
+    assert!(matches!(
+        from_spec("mpc", &env, &cfg),
+        Err(TrainError::Reference { .. })
+    ));
 }
 
 #[test]
@@ -101,12 +164,20 @@ fn the_pd_balance_controller_steps_toward_the_fall() {
     let obs = env.output().obs.to_vec();
     let mut out = vec![0.0; 48];
     pd.act(&env, &obs, &mut out).unwrap();
-    let hip = env.robot().joints.iter().position(|j| j.name == "hip_L_joint").unwrap();
+    let hip = env
+        .robot()
+        .joints
+        .iter()
+        .position(|j| j.name == "hip_L_joint")
+        .unwrap();
     for e in 0..8 {
         let pitch = env.state(e).base_euler[1];
         let cmd = out[e * 6 + hip];
         if pitch.abs() > 0.05 {
-            assert!(cmd * pitch < 0.0, "env {e}: pitch {pitch} needs a hip command against it, got {cmd}");
+            assert!(
+                cmd * pitch < 0.0,
+                "env {e}: pitch {pitch} needs a hip command against it, got {cmd}"
+            );
         }
     }
 }
@@ -124,18 +195,44 @@ fn the_teacher_term_pulls_the_policy_to_the_reference() {
     let mut sine = from_spec("sine", &env, &TrainConfig::default().reference).unwrap();
     let mut target = vec![0.0; 48];
     sine.act(&env, &obs, &mut target).unwrap();
-    let dist = |t: &Trainer| t.act_mean(&obs, 8).iter().zip(&target).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-    assert!(dist(&with) < dist(&without), "teacher {} vs none {}", dist(&with), dist(&without));
+    let dist = |t: &Trainer| {
+        t.act_mean(&obs, 8)
+            .iter()
+            .zip(&target)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+    };
+    assert!(
+        dist(&with) < dist(&without),
+        "teacher {} vs none {}",
+        dist(&with),
+        dist(&without)
+    );
     // The NLL form shrinks the std instead of inflating it.
-    assert!(with.ac.mean_std() < without.ac.mean_std(), "std with teacher {} vs without {}", with.ac.mean_std(), without.ac.mean_std());
+    assert!(
+        with.ac.mean_std() < without.ac.mean_std(),
+        "std with teacher {} vs without {}",
+        with.ac.mean_std(),
+        without.ac.mean_std()
+    );
 }
 
 #[test]
 fn unknown_train_keys_are_errors_that_name_the_task_file() {
     let path = repo().join("tasks/pointfoot_flat.toml");
     let mut doc: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
-    doc.get_mut("train").and_then(|t| t.as_table_mut()).unwrap().insert("num_step_per_env".into(), 3.into());
+    doc.get_mut("train")
+        .and_then(|t| t.as_table_mut())
+        .unwrap()
+        .insert("num_step_per_env".into(), 3.into());
     let (t, _) = TaskConfig::from_str(&path, &toml::to_string(&doc).unwrap()).unwrap();
-    let err = TrainConfig::from_task(&t.path, t.train.as_ref()).unwrap_err().to_string();
-    assert!(err.contains("pointfoot_flat.toml") && err.contains("num_step_per_env") && err.contains("[train]"), "{err}");
+    let err = TrainConfig::from_task(&t.path, t.train.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("pointfoot_flat.toml")
+            && err.contains("num_step_per_env")
+            && err.contains("[train]"),
+        "{err}"
+    );
 }

@@ -202,7 +202,10 @@ impl LocomotionEnv {
         let magic: String = r.get()?;
         let n: usize = r.get()?;
         if magic != SNAPSHOT_MAGIC || n != self.slots.len() {
-            return Err(CodecError(format!("snapshot of {n} envs ({magic}), this env has {} ({SNAPSHOT_MAGIC})", self.slots.len())));
+            return Err(CodecError(format!(
+                "snapshot of {n} envs ({magic}), this env has {} ({SNAPSHOT_MAGIC})",
+                self.slots.len()
+            )));
         }
         let shared = &self.shared;
         for s in self.slots.iter_mut() {

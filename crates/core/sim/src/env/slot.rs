@@ -1,8 +1,8 @@
 //! One environment: its MjData, random stream, buffers and episode bookkeeping. Everything here
 //! runs inside the parallel loop and touches nothing but its own slot and read-only shared data.
 use super::Shared;
-use crate::codec::{CodecError, Reader, Writer};
 use super::stats::{EpisodeStats, Termination};
+use crate::codec::{CodecError, Reader, Writer};
 use crate::math::{quat_rotate, quat_rotate_inverse, quat_to_euler, wrap_angle, yaw_quat};
 use crate::rng::Rng;
 use anybipe_state::State;
@@ -577,20 +577,39 @@ impl Slot {
     /// Appends everything this env needs to continue bit for bit: its MuJoCo state and its bookkeeping.
     pub fn snapshot(&self, w: &mut Writer) {
         let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
-        w.put(&self.variant).put(&self.data.state(spec).to_vec()).put(&self.rng.to_state());
+        w.put(&self.variant)
+            .put(&self.data.state(spec).to_vec())
+            .put(&self.rng.to_state());
         state_fields!(put, self.state, w);
-        w.put(&self.obs).put(&self.privileged).put(&self.episode_sums).put(&self.episode_reward).put(&self.monitor_sums);
-        w.put(&self.level).put(&self.col).put(&self.origin).put(&self.commands);
+        w.put(&self.obs)
+            .put(&self.privileged)
+            .put(&self.episode_sums)
+            .put(&self.episode_reward)
+            .put(&self.monitor_sums);
+        w.put(&self.level)
+            .put(&self.col)
+            .put(&self.origin)
+            .put(&self.commands);
         let d = &self.drive;
-        w.put(&d.kp_scale).put(&d.kd_scale).put(&d.motor_strength).put(&d.latency);
-        w.put(&self.history).put(&self.targets).put(&self.pushes).put(&self.last_contacts).put(&self.swing_peak);
+        w.put(&d.kp_scale)
+            .put(&d.kd_scale)
+            .put(&d.motor_strength)
+            .put(&d.latency);
+        w.put(&self.history)
+            .put(&self.targets)
+            .put(&self.pushes)
+            .put(&self.last_contacts)
+            .put(&self.swing_peak);
     }
 
     /// Restores what [`Slot::snapshot`] wrote.
     pub fn restore(&mut self, shared: &Shared, r: &mut Reader) -> Result<(), CodecError> {
         let variant: usize = r.get()?;
         if variant >= shared.variants.len() {
-            return Err(CodecError(format!("model variant {variant} of {}", shared.variants.len())));
+            return Err(CodecError(format!(
+                "model variant {variant} of {}",
+                shared.variants.len()
+            )));
         }
         if variant != self.variant {
             self.data.swap_model(shared.variants[variant].model.clone());
@@ -598,7 +617,9 @@ impl Slot {
         }
         let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
         let mj: Vec<f64> = r.get()?;
-        self.data.set_state(&mj, spec).map_err(|e| CodecError(e.to_string()))?;
+        self.data
+            .set_state(&mj, spec)
+            .map_err(|e| CodecError(e.to_string()))?;
         self.rng = Rng::from_state(r.get()?);
         state_fields!(get, self.state, r);
         self.obs = r.get()?;
@@ -610,14 +631,24 @@ impl Slot {
         self.col = r.get()?;
         self.origin = r.get()?;
         self.commands = r.get()?;
-        self.drive = Drive { kp_scale: r.get()?, kd_scale: r.get()?, motor_strength: r.get()?, latency: r.get()? };
+        self.drive = Drive {
+            kp_scale: r.get()?,
+            kd_scale: r.get()?,
+            motor_strength: r.get()?,
+            latency: r.get()?,
+        };
         self.history = r.get()?;
         self.targets = r.get()?;
         self.pushes = r.get()?;
         self.last_contacts = r.get()?;
         self.swing_peak = r.get()?;
-        if self.obs.len() != shared.layout.num_obs() || self.episode_sums.len() != shared.term_names.len() || self.monitor_sums.len() != shared.monitor_names.len() {
-            return Err(CodecError("snapshot of another task, reward or monitor".into()));
+        if self.obs.len() != shared.layout.num_obs()
+            || self.episode_sums.len() != shared.term_names.len()
+            || self.monitor_sums.len() != shared.monitor_names.len()
+        {
+            return Err(CodecError(
+                "snapshot of another task, reward or monitor".into(),
+            ));
         }
         // Derived MuJoCo quantities (positions, contacts) are recomputed by the next step's forward pass.
         self.data.forward();

@@ -42,7 +42,10 @@ fn block_sum_sq(x: &[f32]) -> f64 {
 /// The global L2 norm of a flat gradient (as `torch.nn.utils.clip_grad_norm_` computes it over
 /// all parameters), accumulated in f64 across blocks.
 pub fn grad_norm(grad: &[f32]) -> f32 {
-    grad.chunks(NORM_BLOCK).map(block_sum_sq).sum::<f64>().sqrt() as f32
+    grad.chunks(NORM_BLOCK)
+        .map(block_sum_sq)
+        .sum::<f64>()
+        .sqrt() as f32
 }
 
 /// The factor `torch.nn.utils.clip_grad_norm_` multiplies the gradients by:
@@ -104,8 +107,16 @@ impl Adam {
     /// # Panics
     /// If `params`, `grad` and the moments differ in length.
     pub fn step(&mut self, params: &mut [f32], grad: &[f32], max_grad_norm: Option<f32>) -> f32 {
-        assert_eq!(params.len(), self.m.len(), "Adam: params and moments differ in length");
-        assert_eq!(grad.len(), self.m.len(), "Adam: grad and moments differ in length");
+        assert_eq!(
+            params.len(),
+            self.m.len(),
+            "Adam: params and moments differ in length"
+        );
+        assert_eq!(
+            grad.len(),
+            self.m.len(),
+            "Adam: grad and moments differ in length"
+        );
         assert_eq!(self.v.len(), self.m.len(), "Adam: m and v differ in length");
         self.t += 1;
         // torch: bias_correction1 = 1 - beta1^t, step_size = lr / bias_correction1,
@@ -136,7 +147,14 @@ impl Adam {
 
     /// The fused pass: scale the gradient, update both moments and the parameters; with
     /// `sum_sq` also returns the sum of squares of the (unscaled) gradient.
-    fn update(&mut self, params: &mut [f32], grad: &[f32], scale: f32, k: &Consts, sum_sq: bool) -> f64 {
+    fn update(
+        &mut self,
+        params: &mut [f32],
+        grad: &[f32],
+        scale: f32,
+        k: &Consts,
+        sum_sq: bool,
+    ) -> f64 {
         let mut total = 0.0f64;
         let blocks = params
             .chunks_mut(NORM_BLOCK)
@@ -175,7 +193,10 @@ mod tests {
     use super::*;
 
     fn norm64(x: &[f32]) -> f64 {
-        x.iter().map(|&a| (a as f64) * (a as f64)).sum::<f64>().sqrt()
+        x.iter()
+            .map(|&a| (a as f64) * (a as f64))
+            .sum::<f64>()
+            .sqrt()
     }
 
     #[test]
@@ -198,7 +219,11 @@ mod tests {
             let m_hat = m / (1.0 - b1);
             let v_hat = v / (1.0 - b2);
             let want = p0[i] as f64 - lr as f64 * m_hat / (v_hat.sqrt() + 1e-8);
-            assert!((p[i] as f64 - want).abs() < 1e-7, "param {i}: {} vs {want}", p[i]);
+            assert!(
+                (p[i] as f64 - want).abs() < 1e-7,
+                "param {i}: {} vs {want}",
+                p[i]
+            );
             assert!((adam.m[i] as f64 - m).abs() <= 1e-6 * m.abs());
             assert!((adam.v[i] as f64 - v).abs() <= 1e-6 * v.abs());
         }
@@ -220,7 +245,11 @@ mod tests {
             let m_hat = m / (1.0 - b1.powi(2));
             let v_hat = v / (1.0 - b2.powi(2));
             let want = p1[i] as f64 - lr2 as f64 * m_hat / (v_hat.sqrt() + 1e-8);
-            assert!((p[i] as f64 - want).abs() < 2e-7, "step 2 param {i}: {} vs {want}", p[i]);
+            assert!(
+                (p[i] as f64 - want).abs() < 2e-7,
+                "step 2 param {i}: {} vs {want}",
+                p[i]
+            );
         }
     }
 
@@ -236,7 +265,11 @@ mod tests {
         let mut gc = g.clone();
         let pre = clip_grad_norm(&mut gc, 1.0);
         assert!((pre - 10.0).abs() < 1e-5, "pre-clip norm {pre}");
-        assert!((norm64(&gc) - 1.0).abs() < 1e-6, "clipped norm {}", norm64(&gc));
+        assert!(
+            (norm64(&gc) - 1.0).abs() < 1e-6,
+            "clipped norm {}",
+            norm64(&gc)
+        );
         // torch's coefficient: max / (norm + 1e-6).
         assert!((gc[0] as f64 - 6.0 / (10.0 + 1e-6)).abs() < 1e-7);
 
@@ -250,7 +283,11 @@ mod tests {
         let mut p = vec![1.0f32; n];
         let ret = adam.step(&mut p, &g, Some(1.0));
         assert!((ret - 10.0).abs() < 1e-5, "returned {ret}");
-        assert!((norm64(&adam.m) - 0.1).abs() < 1e-7, "|m| = {}", norm64(&adam.m));
+        assert!(
+            (norm64(&adam.m) - 0.1).abs() < 1e-7,
+            "|m| = {}",
+            norm64(&adam.m)
+        );
         let want_m = 0.1 * 8.0 / (10.0 + 1e-6);
         assert!((adam.m[1500] as f64 - want_m).abs() < 1e-6 * want_m);
         // And it equals an unclipped step on the pre-clipped gradient.
@@ -266,7 +303,9 @@ mod tests {
 
     #[test]
     fn grad_norm_is_accurate_over_many_blocks() {
-        let g: Vec<f32> = (0..100_003).map(|i| ((i * 7919) % 1000) as f32 * 1e-3 - 0.5).collect();
+        let g: Vec<f32> = (0..100_003)
+            .map(|i| ((i * 7919) % 1000) as f32 * 1e-3 - 0.5)
+            .collect();
         let got = grad_norm(&g) as f64;
         let want = norm64(&g);
         assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");

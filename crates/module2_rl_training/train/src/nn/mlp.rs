@@ -185,7 +185,10 @@ impl Mlp {
 
     /// Like [`Mlp::new`], with an error instead of a panic.
     pub fn try_new(sizes: &[usize], activation: Activation) -> Result<Self, NnError> {
-        let m = Mlp { sizes: sizes.to_vec(), activation };
+        let m = Mlp {
+            sizes: sizes.to_vec(),
+            activation,
+        };
         m.validate()?;
         Ok(m)
     }
@@ -196,7 +199,10 @@ impl Mlp {
             return Err(NnError::TooFewSizes(self.sizes.len()));
         }
         if let Some(index) = self.sizes.iter().position(|&s| s == 0) {
-            return Err(NnError::ZeroSize { index, sizes: self.sizes.clone() });
+            return Err(NnError::ZeroSize {
+                index,
+                sizes: self.sizes.clone(),
+            });
         }
         Ok(())
     }
@@ -205,7 +211,10 @@ impl Mlp {
     pub fn check_params(&self, params: &[f32]) -> Result<(), NnError> {
         let expected = self.num_params();
         if params.len() != expected {
-            return Err(NnError::ParamLen { expected, got: params.len() });
+            return Err(NnError::ParamLen {
+                expected,
+                got: params.len(),
+            });
         }
         Ok(())
     }
@@ -249,12 +258,19 @@ impl Mlp {
     /// Floating-point operations of one forward pass over `batch` rows, counting 2 per
     /// multiply-add of the matrix products (bias and activation not counted).
     pub fn forward_flops(&self, batch: usize) -> f64 {
-        self.sizes.windows(2).map(|w| 2.0 * batch as f64 * w[0] as f64 * w[1] as f64).sum()
+        self.sizes
+            .windows(2)
+            .map(|w| 2.0 * batch as f64 * w[0] as f64 * w[1] as f64)
+            .sum()
     }
 
     /// Largest hidden width (0 for a network without hidden layers).
     fn max_hidden(&self) -> usize {
-        self.sizes[1..self.sizes.len() - 1].iter().copied().max().unwrap_or(0)
+        self.sizes[1..self.sizes.len() - 1]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
     }
 
     /// PyTorch `nn.Linear`'s default init: W and b ~ U(-1/sqrt(in), 1/sqrt(in)); `uniform01`
@@ -293,17 +309,29 @@ impl Mlp {
         par: Par,
     ) -> &'w [f32] {
         self.assert_params(params, "params");
-        assert_eq!(input.len(), batch * self.input_size(), "input must be [batch x input_size]");
+        assert_eq!(
+            input.len(),
+            batch * self.input_size(),
+            "input must be [batch x input_size]"
+        );
         ws.prepare(&self.sizes, batch);
         let n_in = batch * self.input_size();
         ws.input[..n_in].copy_from_slice(input);
         let last = self.num_layers() - 1;
         for (l, (wo, bo, i, o)) in self.layers().enumerate() {
             let (prev, rest) = ws.acts.split_at_mut(l);
-            let x: &[f32] = if l == 0 { &ws.input[..n_in] } else { &prev[l - 1][..batch * i] };
+            let x: &[f32] = if l == 0 {
+                &ws.input[..n_in]
+            } else {
+                &prev[l - 1][..batch * i]
+            };
             let y = &mut rest[0][..batch * o];
             matmul(y, x, &params[wo..bo], batch, i, o, par);
-            let act = if l == last { None } else { Some(self.activation) };
+            let act = if l == last {
+                None
+            } else {
+                Some(self.activation)
+            };
             bias_act(y, &params[bo..bo + o], o, act, par);
         }
         &ws.acts[last][..batch * self.output_size()]
@@ -329,7 +357,11 @@ impl Mlp {
             self.sizes
         );
         let batch = ws.batch;
-        assert_eq!(d_output.len(), batch * self.output_size(), "d_output must be [batch x out]");
+        assert_eq!(
+            d_output.len(),
+            batch * self.output_size(),
+            "d_output must be [batch x out]"
+        );
         if batch == 0 {
             return;
         }
@@ -357,7 +389,11 @@ impl Mlp {
             } else {
                 (&ws.grad_b[..batch * o], &mut ws.grad_a)
             };
-            let x: &[f32] = if l == 0 { &ws.input[..batch * i] } else { &ws.acts[l - 1][..batch * i] };
+            let x: &[f32] = if l == 0 {
+                &ws.input[..batch * i]
+            } else {
+                &ws.acts[l - 1][..batch * i]
+            };
             // dW += X^T delta.
             matmul_tn_acc(&mut grad[wo..bo], x, cur, batch, i, o, par);
             if l > 0 {
@@ -383,7 +419,12 @@ impl Mlp {
 
     /// `(weight offset, bias offset, in, out)` of layer `l`.
     fn layer(&self, l: usize) -> (usize, usize, usize, usize) {
-        let wo: usize = self.sizes.windows(2).take(l).map(|w| w[0] * w[1] + w[1]).sum();
+        let wo: usize = self
+            .sizes
+            .windows(2)
+            .take(l)
+            .map(|w| w[0] * w[1] + w[1])
+            .sum();
         let (i, o) = (self.sizes[l], self.sizes[l + 1]);
         (wo, wo + i * o, i, o)
     }
@@ -401,7 +442,11 @@ impl Mlp {
         par: Par,
     ) {
         self.assert_params(params, "params");
-        assert_eq!(input.len(), batch * self.input_size(), "input must be [batch x input_size]");
+        assert_eq!(
+            input.len(),
+            batch * self.input_size(),
+            "input must be [batch x input_size]"
+        );
         let n_out = batch * self.output_size();
         if out.len() != n_out {
             out.resize(n_out, 0.0);
@@ -413,13 +458,35 @@ impl Mlp {
         for (l, (wo, bo, i, o)) in self.layers().enumerate() {
             // Hidden layer l writes to s0 when l is even, to s1 when odd; the last one to `out`.
             let (x, y): (&[f32], &mut [f32]) = if l == 0 {
-                (input, if l == last { &mut out[..] } else { &mut s0[..batch * o] })
+                (
+                    input,
+                    if l == last {
+                        &mut out[..]
+                    } else {
+                        &mut s0[..batch * o]
+                    },
+                )
             } else {
-                let (src, dst) = if (l - 1) % 2 == 0 { (&*s0, &mut *s1) } else { (&*s1, &mut *s0) };
-                (&src[..batch * i], if l == last { &mut out[..] } else { &mut dst[..batch * o] })
+                let (src, dst) = if (l - 1) % 2 == 0 {
+                    (&*s0, &mut *s1)
+                } else {
+                    (&*s1, &mut *s0)
+                };
+                (
+                    &src[..batch * i],
+                    if l == last {
+                        &mut out[..]
+                    } else {
+                        &mut dst[..batch * o]
+                    },
+                )
             };
             matmul(y, x, &params[wo..bo], batch, i, o, par);
-            let act = if l == last { None } else { Some(self.activation) };
+            let act = if l == last {
+                None
+            } else {
+                Some(self.activation)
+            };
             bias_act(y, &params[bo..bo + o], o, act, par);
         }
     }
@@ -537,7 +604,11 @@ fn matmul_nt(dx: &mut [f32], d: &[f32], w: &[f32], m: usize, k: usize, n: usize,
 
 /// Threads to use for an element-wise pass over `len` numbers.
 fn ew_threads(par: Par, len: usize) -> usize {
-    if len < PAR_MIN_ELEMS { 1 } else { par.threads() }
+    if len < PAR_MIN_ELEMS {
+        1
+    } else {
+        par.threads()
+    }
 }
 
 /// Whether the AVX2 builds of the block kernels may run.
@@ -621,7 +692,11 @@ fn act_grad_block_impl(d: &mut [f32], y: &[f32], pg: &mut [f32], width: usize, a
     #[inline(always)]
     fn go(d: &mut [f32], y: &[f32], pg: &mut [f32], width: usize, deriv: impl Fn(f32) -> f32) {
         let step = CHUNK_ROWS * width;
-        for ((dc, yc), pc) in d.chunks_mut(step).zip(y.chunks(step)).zip(pg.chunks_exact_mut(width)) {
+        for ((dc, yc), pc) in d
+            .chunks_mut(step)
+            .zip(y.chunks(step))
+            .zip(pg.chunks_exact_mut(width))
+        {
             pc.fill(0.0);
             for (dr, yr) in dc.chunks_exact_mut(width).zip(yc.chunks_exact(width)) {
                 for ((dv, &yv), p) in dr.iter_mut().zip(yr).zip(pc.iter_mut()) {
@@ -647,7 +722,8 @@ fn bias_act(y: &mut [f32], b: &[f32], width: usize, act: Option<Activation>, par
         bias_act_block(y, b, act);
     } else {
         let per = (y.len() / width).div_ceil(threads) * width;
-        y.par_chunks_mut(per).for_each(|blk| bias_act_block(blk, b, act));
+        y.par_chunks_mut(per)
+            .for_each(|blk| bias_act_block(blk, b, act));
     }
 }
 
@@ -727,7 +803,8 @@ pub fn exp(x: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     let ni = (t.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
     let scale = f32::from_bits((ni.wrapping_add(127) << 23) as u32);
     p * scale
@@ -741,7 +818,8 @@ pub fn expm1(x: f32) -> f32 {
             + x * (0.5
                 + x * (1.0 / 6.0
                     + x * (1.0 / 24.0
-                        + x * (1.0 / 120.0 + x * (1.0 / 720.0 + x * (1.0 / 5040.0 + x * (1.0 / 40320.0))))))));
+                        + x * (1.0 / 120.0
+                            + x * (1.0 / 720.0 + x * (1.0 / 5040.0 + x * (1.0 / 40320.0))))))));
     let big = exp(x) - 1.0;
     if x.abs() < 0.35 { small } else { big }
 }
@@ -791,28 +869,8 @@ fn relu_grad(y: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use anybipe_sim::rng::Rng;
     use proptest::prelude::*;
-
-    /// A small deterministic generator (SplitMix64) for the tests.
-    struct Rng(u64);
-    impl Rng {
-        fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-        fn uniform01(&mut self) -> f32 {
-            (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-        }
-        fn sym(&mut self, scale: f32) -> f32 {
-            (2.0 * self.uniform01() - 1.0) * scale
-        }
-        fn vec(&mut self, n: usize, scale: f32) -> Vec<f32> {
-            (0..n).map(|_| self.sym(scale)).collect()
-        }
-    }
 
     fn act64(a: Activation, x: f64) -> f64 {
         match a {
@@ -891,12 +949,17 @@ mod tests {
             x += 0.000_731;
         }
         // Tiny inputs, where expm1 and tanh must not lose relative precision.
-        for &x in &[1e-7f32, -1e-7, 3e-5, -3e-5, 1e-3, -1e-3, 0.0499, -0.0499, 0.1749, -0.1749] {
+        for &x in &[
+            1e-7f32, -1e-7, 3e-5, -3e-5, 1e-3, -1e-3, 0.0499, -0.0499, 0.1749, -0.1749,
+        ] {
             let xd = x as f64;
             worst[1] = worst[1].max(((expm1(x) as f64 - xd.exp_m1()) / xd.exp_m1()).abs());
             worst[2] = worst[2].max(((tanh(x) as f64 - xd.tanh()) / xd.tanh()).abs());
         }
-        assert!(worst.iter().all(|&w| w < 5e-7), "worst relative errors exp/expm1/tanh/elu: {worst:?}");
+        assert!(
+            worst.iter().all(|&w| w < 5e-7),
+            "worst relative errors exp/expm1/tanh/elu: {worst:?}"
+        );
         assert!(exp(-200.0) < 1e-37 && exp(-200.0) >= 0.0);
         assert!(exp(200.0).is_finite());
         assert_eq!(tanh(50.0), 1.0);
@@ -913,32 +976,40 @@ mod tests {
     fn gradient_check(act: Activation) {
         let net = Mlp::new(&[5, 7, 6, 3], act);
         let batch = 4;
-        let mut rng = Rng(match act {
-            Activation::Elu => 1,
-            Activation::Tanh => 2,
-            Activation::Relu => 3,
-        });
+        let mut rng = Rng::new(
+            match act {
+                Activation::Elu => 1,
+                Activation::Tanh => 2,
+                Activation::Relu => 3,
+            },
+            0,
+        );
         // Draw until all hidden pre-activations are away from 0 (ReLU's kink, ELU's second
         // derivative jump).
         let (params, input) = loop {
-            let params = net.init_params(&mut || rng.uniform01());
-            let input = rng.vec(batch * 5, 1.5);
+            let params = net.init_params(&mut || rng.unit());
+            let input = rng.uniform_vec(batch * 5, -(1.5), 1.5);
             let (_, min_z) = ref_forward(&net, &to64(&params), &to64(&input), batch);
             if min_z > 2e-2 {
                 break (params, input);
             }
         };
-        let weights = rng.vec(batch * 3, 1.0);
+        let weights = rng.uniform_vec(batch * 3, -(1.0), 1.0);
 
         let mut ws = Workspace::new();
-        let out = net.forward(&params, &input, batch, &mut ws, Par::Seq).to_vec();
+        let out = net
+            .forward(&params, &input, batch, &mut ws, Par::Seq)
+            .to_vec();
         let mut grad = vec![0.0f32; net.num_params()];
         net.backward(&params, &mut ws, &weights, &mut grad, Par::Seq);
 
         // The f32 forward agrees with the f64 reference.
         let (ref_out, _) = ref_forward(&net, &to64(&params), &to64(&input), batch);
         for (a, b) in out.iter().zip(&ref_out) {
-            assert!((*a as f64 - b).abs() <= 1e-5 * b.abs().max(1.0), "{a} vs {b}");
+            assert!(
+                (*a as f64 - b).abs() <= 1e-5 * b.abs().max(1.0),
+                "{a} vs {b}"
+            );
         }
 
         let p64 = to64(&params);
@@ -964,16 +1035,25 @@ mod tests {
                 assert_eq!(ana, 0.0, "param {k}: dead ReLU unit got gradient {ana}");
                 continue;
             }
-            assert!((ana - num).abs() < 1e-5 + 1e-3 * num.abs(), "param {k}: backward {ana}, numeric {num}");
+            assert!(
+                (ana - num).abs() < 1e-5 + 1e-3 * num.abs(),
+                "param {k}: backward {ana}, numeric {num}"
+            );
             if num.abs() > 1e-4 {
                 let rel = (ana - num).abs() / num.abs();
                 worst = worst.max(rel);
                 checked += 1;
-                assert!(rel < 1e-3, "{act:?} param {k}: backward {ana}, numeric {num}, rel {rel}");
+                assert!(
+                    rel < 1e-3,
+                    "{act:?} param {k}: backward {ana}, numeric {num}, rel {rel}"
+                );
             }
         }
         // ReLU leaves some units dead for some rows (zero gradients, checked above).
-        assert!(checked > net.num_params() / 3, "too few parameters checked ({checked})");
+        assert!(
+            checked > net.num_params() / 3,
+            "too few parameters checked ({checked})"
+        );
         eprintln!("{act:?}: {checked} gradients checked, worst relative error {worst:.2e}");
         // Tighter than the per-parameter bound: f32 backward vs f64 finite differences.
         assert!(worst < 1e-4, "{act:?}: worst relative error {worst}");
@@ -1005,10 +1085,10 @@ mod tests {
     fn gradient_check_single_layer() {
         // No hidden layer: a linear map.
         let net = Mlp::new(&[3, 2], Activation::Tanh);
-        let mut rng = Rng(9);
-        let params = net.init_params(&mut || rng.uniform01());
-        let input = rng.vec(5 * 3, 1.0);
-        let dout = rng.vec(5 * 2, 1.0);
+        let mut rng = Rng::new(9, 0);
+        let params = net.init_params(&mut || rng.unit());
+        let input = rng.uniform_vec(5 * 3, -(1.0), 1.0);
+        let dout = rng.uniform_vec(5 * 2, -(1.0), 1.0);
         let mut ws = Workspace::new();
         net.forward(&params, &input, 5, &mut ws, Par::Seq);
         let mut grad = vec![0.0; net.num_params()];
@@ -1026,7 +1106,11 @@ mod tests {
     }
 
     fn arb_act() -> impl Strategy<Value = Activation> {
-        prop_oneof![Just(Activation::Elu), Just(Activation::Tanh), Just(Activation::Relu)]
+        prop_oneof![
+            Just(Activation::Elu),
+            Just(Activation::Tanh),
+            Just(Activation::Relu)
+        ]
     }
 
     proptest! {
@@ -1042,13 +1126,13 @@ mod tests {
             seed in any::<u64>(),
         ) {
             let net = Mlp::new(&sizes, act);
-            let mut rng = Rng(seed);
-            let params = net.init_params(&mut || rng.uniform01());
+            let mut rng = Rng::new(seed, 0);
+            let params = net.init_params(&mut || rng.unit());
             let mut ws = Workspace::new();
             let mut out = Vec::new();
             let mut scratch = Vec::new();
             for b in [batch, batch2] {
-                let input = rng.vec(b * net.input_size(), 2.0);
+                let input = rng.uniform_vec(b * net.input_size(), -(2.0), 2.0);
                 let got = net.forward(&params, &input, b, &mut ws, Par::Seq).to_vec();
                 let (want, _) = ref_forward(&net, &to64(&params), &to64(&input), b);
                 prop_assert_eq!(got.len(), want.len());
@@ -1065,14 +1149,21 @@ mod tests {
     fn big_case() -> (Mlp, Vec<f32>, Vec<f32>, Vec<f32>, usize) {
         let net = Mlp::new(&[48, 256, 128, 12], Activation::Elu);
         let batch = 700; // not a multiple of CHUNK_ROWS
-        let mut rng = Rng(42);
-        let params = net.init_params(&mut || rng.uniform01());
-        let input = rng.vec(batch * 48, 1.0);
-        let dout = rng.vec(batch * 12, 1.0);
+        let mut rng = Rng::new(42, 0);
+        let params = net.init_params(&mut || rng.unit());
+        let input = rng.uniform_vec(batch * 48, -(1.0), 1.0);
+        let dout = rng.uniform_vec(batch * 12, -(1.0), 1.0);
         (net, params, input, dout, batch)
     }
 
-    fn run(net: &Mlp, params: &[f32], input: &[f32], dout: &[f32], batch: usize, par: Par) -> (Vec<f32>, Vec<f32>) {
+    fn run(
+        net: &Mlp,
+        params: &[f32],
+        input: &[f32],
+        dout: &[f32],
+        batch: usize,
+        par: Par,
+    ) -> (Vec<f32>, Vec<f32>) {
         let mut ws = Workspace::new();
         let out = net.forward(params, input, batch, &mut ws, par).to_vec();
         let mut grad = vec![0.0; net.num_params()];
@@ -1088,36 +1179,70 @@ mod tests {
         assert!(o1.iter().zip(&o2).all(|(a, b)| a.to_bits() == b.to_bits()));
         assert!(g1.iter().zip(&g2).all(|(a, b)| a.to_bits() == b.to_bits()));
 
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let (o3, g3) = pool.install(|| run(&net, &params, &input, &dout, batch, Par::Threads(2)));
         let close = |a: &[f32], b: &[f32]| {
             let scale = a.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-            a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-5 * x.abs().max(scale * 1e-2))
+            a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= 1e-5 * x.abs().max(scale * 1e-2))
         };
         assert!(close(&o1, &o3), "outputs differ between Seq and Threads(2)");
-        assert!(close(&g1, &g3), "gradients differ between Seq and Threads(2)");
+        assert!(
+            close(&g1, &g3),
+            "gradients differ between Seq and Threads(2)"
+        );
 
         // infer with threads equals forward with threads, bit for bit.
         let mut out = Vec::new();
         let mut scratch = Vec::new();
-        pool.install(|| net.infer(&params, &input, batch, &mut out, &mut scratch, Par::Threads(2)));
+        pool.install(|| {
+            net.infer(
+                &params,
+                &input,
+                batch,
+                &mut out,
+                &mut scratch,
+                Par::Threads(2),
+            )
+        });
         assert!(out.iter().zip(&o3).all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 
     #[test]
     fn elementwise_passes_do_not_depend_on_threads() {
-        let mut rng = Rng(5);
+        let mut rng = Rng::new(5, 0);
         let width = 300;
         let rows = 333;
-        let y: Vec<f32> = rng.vec(rows * width, 2.0).into_iter().map(elu).collect();
-        let d0 = rng.vec(rows * width, 1.0);
+        let y: Vec<f32> = rng
+            .uniform_vec(rows * width, -(2.0), 2.0)
+            .into_iter()
+            .map(elu)
+            .collect();
+        let d0 = rng.uniform_vec(rows * width, -(1.0), 1.0);
         let mut partials = vec![0.0; rows.div_ceil(CHUNK_ROWS) * width];
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         let mut results = Vec::new();
         for par in [Par::Seq, Par::Threads(2), Par::Threads(3)] {
             let mut d = d0.clone();
             let mut gb = vec![0.5; width];
-            pool.install(|| act_grad_bias(&mut d, &y, width, Activation::Elu, &mut partials, &mut gb, par));
+            pool.install(|| {
+                act_grad_bias(
+                    &mut d,
+                    &y,
+                    width,
+                    Activation::Elu,
+                    &mut partials,
+                    &mut gb,
+                    par,
+                )
+            });
             let mut gb2 = vec![0.0; width];
             pool.install(|| col_sums(&d, width, &mut partials, &mut gb2, par));
             results.push((d, gb, gb2));
@@ -1132,7 +1257,12 @@ mod tests {
                     d0[r * width + j] as f64 * if yv > 0.0 { 1.0 } else { yv + 1.0 }
                 })
                 .sum();
-            assert!((gb[j] as f64 - 0.5 - want).abs() < 1e-4, "{} {}", gb[j], want);
+            assert!(
+                (gb[j] as f64 - 0.5 - want).abs() < 1e-4,
+                "{} {}",
+                gb[j],
+                want
+            );
             assert!((gb2[j] - (gb[j] - 0.5)).abs() < 1e-4);
         }
         assert!(d.iter().all(|v| v.is_finite()));
@@ -1142,18 +1272,26 @@ mod tests {
     fn avx2_and_baseline_kernels_agree_bit_for_bit() {
         // `*_impl` called from here is the baseline build; the dispatching kernels take the AVX2
         // build where the CPU has it.
-        let mut rng = Rng(6);
+        let mut rng = Rng::new(6, 0);
         let width = 37;
         let rows = 150;
-        let z = rng.vec(rows * width, 6.0);
-        let b = rng.vec(width, 1.0);
-        for act in [None, Some(Activation::Elu), Some(Activation::Tanh), Some(Activation::Relu)] {
+        let z = rng.uniform_vec(rows * width, -(6.0), 6.0);
+        let b = rng.uniform_vec(width, -(1.0), 1.0);
+        for act in [
+            None,
+            Some(Activation::Elu),
+            Some(Activation::Tanh),
+            Some(Activation::Relu),
+        ] {
             let (mut y1, mut y2) = (z.clone(), z.clone());
             bias_act_block_impl(&mut y1, &b, act);
             bias_act_block(&mut y2, &b, act);
-            assert!(y1.iter().zip(&y2).all(|(p, q)| p.to_bits() == q.to_bits()), "{act:?}");
+            assert!(
+                y1.iter().zip(&y2).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "{act:?}"
+            );
             if let Some(a) = act {
-                let d0 = rng.vec(rows * width, 1.0);
+                let d0 = rng.uniform_vec(rows * width, -(1.0), 1.0);
                 let (mut d1, mut d2) = (d0.clone(), d0.clone());
                 let mut p1 = vec![0.0; rows.div_ceil(CHUNK_ROWS) * width];
                 let mut p2 = p1.clone();
@@ -1179,14 +1317,19 @@ mod tests {
     #[test]
     fn init_is_within_bounds_and_varied() {
         let net = Mlp::new(&[30, 64, 16, 2], Activation::Elu);
-        let mut rng = Rng(77);
+        let mut rng = Rng::new(77, 0);
         let mut params = vec![f32::NAN; net.num_params()];
-        net.init(&mut params, &mut || rng.uniform01());
+        net.init(&mut params, &mut || rng.unit());
         for (wo, bo, i, o) in net.layers() {
             let bound = 1.0 / (i as f32).sqrt();
             let layer = &params[wo..bo + o];
-            assert!(layer.iter().all(|v| v.abs() <= bound), "layer with in={i} exceeds {bound}");
-            let (lo, hi) = layer.iter().fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+            assert!(
+                layer.iter().all(|v| v.abs() <= bound),
+                "layer with in={i} exceeds {bound}"
+            );
+            let (lo, hi) = layer
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
             // Spread over most of the range, and not all equal.
             assert!(hi - lo > bound, "layer with in={i}: range [{lo}, {hi}]");
             let mean = layer.iter().sum::<f32>() / layer.len() as f32;
@@ -1208,18 +1351,38 @@ mod tests {
         net.forward(&params, &input, batch, &mut ws, Par::Seq);
         net.backward(&params, &mut ws, &dout, &mut grad, Par::Seq);
         let ptrs = |ws: &Workspace| {
-            let mut v = vec![ws.input.as_ptr() as usize, ws.grad_a.as_ptr() as usize, ws.grad_b.as_ptr() as usize, ws.partials.as_ptr() as usize];
+            let mut v = vec![
+                ws.input.as_ptr() as usize,
+                ws.grad_a.as_ptr() as usize,
+                ws.grad_b.as_ptr() as usize,
+                ws.partials.as_ptr() as usize,
+            ];
             v.extend(ws.acts.iter().map(|a| a.as_ptr() as usize));
             v
         };
         let before = ptrs(&ws);
         // A smaller batch, then the same one again: the same buffers, correct results.
         let small = 100;
-        let o_small = net.forward(&params, &input[..small * 48], small, &mut ws, Par::Seq).to_vec();
+        let o_small = net
+            .forward(&params, &input[..small * 48], small, &mut ws, Par::Seq)
+            .to_vec();
         let mut g_small = vec![0.0; net.num_params()];
-        net.backward(&params, &mut ws, &dout[..small * 12], &mut g_small, Par::Seq);
+        net.backward(
+            &params,
+            &mut ws,
+            &dout[..small * 12],
+            &mut g_small,
+            Par::Seq,
+        );
         assert_eq!(ptrs(&ws), before);
-        let (o_ref, g_ref) = run(&net, &params, &input[..small * 48], &dout[..small * 12], small, Par::Seq);
+        let (o_ref, g_ref) = run(
+            &net,
+            &params,
+            &input[..small * 48],
+            &dout[..small * 12],
+            small,
+            Par::Seq,
+        );
         assert_eq!(o_small, o_ref);
         assert_eq!(g_small, g_ref);
     }
@@ -1232,7 +1395,13 @@ mod tests {
         let mut ws = Workspace::new();
         a.forward(&vec![0.1; a.num_params()], &[0.0; 6], 2, &mut ws, Par::Seq);
         let mut g = vec![0.0; b.num_params()];
-        b.backward(&vec![0.1; b.num_params()], &mut ws, &[0.0; 4], &mut g, Par::Seq);
+        b.backward(
+            &vec![0.1; b.num_params()],
+            &mut ws,
+            &[0.0; 4],
+            &mut g,
+            Par::Seq,
+        );
     }
 
     #[test]

@@ -15,7 +15,16 @@ pub struct ActorCritic {
 
 impl ActorCritic {
     /// Fresh networks (PyTorch's default Linear init) with log-std at `ln(init_noise_std)`.
-    pub fn new(num_obs: usize, num_critic_obs: usize, num_actions: usize, actor_hidden: &[usize], critic_hidden: &[usize], activation: Activation, init_noise_std: f32, rng: &mut Rng) -> Self {
+    pub fn new(
+        num_obs: usize,
+        num_critic_obs: usize,
+        num_actions: usize,
+        actor_hidden: &[usize],
+        critic_hidden: &[usize],
+        activation: Activation,
+        init_noise_std: f32,
+        rng: &mut Rng,
+    ) -> Self {
         let sizes = |input: usize, hidden: &[usize], out: usize| {
             let mut s = vec![input];
             s.extend_from_slice(hidden);
@@ -24,12 +33,18 @@ impl ActorCritic {
         };
         let actor = Mlp::new(&sizes(num_obs, actor_hidden, num_actions), activation);
         let critic = Mlp::new(&sizes(num_critic_obs, critic_hidden, 1), activation);
-        let mut ac = Self { params: vec![0.0; actor.num_params() + critic.num_params() + num_actions], actor, critic };
+        let mut ac = Self {
+            params: vec![0.0; actor.num_params() + critic.num_params() + num_actions],
+            actor,
+            critic,
+        };
         let (ar, cr, lr) = (ac.actor_range(), ac.critic_range(), ac.log_std_range());
         let mut u = || rng.unit();
         ac.actor.init(&mut ac.params[ar], &mut u);
         ac.critic.init(&mut ac.params[cr], &mut u);
-        ac.params[lr].iter_mut().for_each(|x| *x = init_noise_std.ln());
+        ac.params[lr]
+            .iter_mut()
+            .for_each(|x| *x = init_noise_std.ln());
         ac
     }
 

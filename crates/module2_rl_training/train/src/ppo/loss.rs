@@ -58,16 +58,32 @@ pub struct LossWorkspace {
 
 impl LossWorkspace {
     pub fn new() -> Self {
-        Self { actor: Workspace::new(), critic: Workspace::new(), d_mu: Vec::new(), d_v: Vec::new() }
+        Self {
+            actor: Workspace::new(),
+            critic: Workspace::new(),
+            d_mu: Vec::new(),
+            d_v: Vec::new(),
+        }
     }
 }
 
 /// Loss of a minibatch and, when `grad` is given, its gradient ADDED into `grad` (layout of `ac.params`).
-pub fn minibatch_loss(ac: &ActorCritic, mb: &Minibatch, c: &LossCoefs, ws: &mut LossWorkspace, grad: Option<&mut [f32]>, par: Par) -> LossParts {
+pub fn minibatch_loss(
+    ac: &ActorCritic,
+    mb: &Minibatch,
+    c: &LossCoefs,
+    ws: &mut LossWorkspace,
+    grad: Option<&mut [f32]>,
+    par: Par,
+) -> LossParts {
     let b = mb.size;
     let na = ac.num_actions();
-    let mu = ac.actor.forward(ac.actor_params(), &mb.obs, b, &mut ws.actor, par);
-    let values = ac.critic.forward(ac.critic_params(), &mb.critic_obs, b, &mut ws.critic, par);
+    let mu = ac
+        .actor
+        .forward(ac.actor_params(), &mb.obs, b, &mut ws.actor, par);
+    let values = ac
+        .critic
+        .forward(ac.critic_params(), &mb.critic_obs, b, &mut ws.critic, par);
     let log_std = ac.log_std();
     let sigma: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
     let inv_var: Vec<f32> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
@@ -142,7 +158,11 @@ pub fn minibatch_loss(ac: &ActorCritic, mb: &Minibatch, c: &LossCoefs, ws: &mut 
     }
     let surrogate = (surrogate / b as f64) as f32;
     let value = (value_loss / b as f64) as f32;
-    let teacher = if teach { (teacher / (b * na) as f64) as f32 } else { 0.0 };
+    let teacher = if teach {
+        (teacher / (b * na) as f64) as f32
+    } else {
+        0.0
+    };
     let entropy = sum_log_std + na as f32 * (0.5 + LN_SQRT_2PI);
     let total = surrogate + c.value_loss_coef * value - c.entropy_coef * entropy + c.beta * teacher;
     if let Some(grad) = grad {
@@ -151,13 +171,32 @@ pub fn minibatch_loss(ac: &ActorCritic, mb: &Minibatch, c: &LossCoefs, ws: &mut 
         }
         ws.d_v.iter_mut().for_each(|g| *g *= c.value_loss_coef);
         let (ar, cr, lr) = (ac.actor_range(), ac.critic_range(), ac.log_std_range());
-        ac.actor.backward(ac.actor_params(), &mut ws.actor, &ws.d_mu, &mut grad[ar], par);
-        ac.critic.backward(ac.critic_params(), &mut ws.critic, &ws.d_v, &mut grad[cr], par);
+        ac.actor.backward(
+            ac.actor_params(),
+            &mut ws.actor,
+            &ws.d_mu,
+            &mut grad[ar],
+            par,
+        );
+        ac.critic.backward(
+            ac.critic_params(),
+            &mut ws.critic,
+            &ws.d_v,
+            &mut grad[cr],
+            par,
+        );
         for (g, d) in grad[lr].iter_mut().zip(&d_log_std) {
             *g += d;
         }
     }
-    LossParts { surrogate, value, entropy, teacher, kl: (kl / b as f64) as f32, total }
+    LossParts {
+        surrogate,
+        value,
+        entropy,
+        teacher,
+        kl: (kl / b as f64) as f32,
+        total,
+    }
 }
 
 #[cfg(test)]
@@ -167,16 +206,27 @@ mod tests {
     use anybipe_sim::rng::Rng;
 
     fn batch(rng: &mut Rng, ac: &ActorCritic, b: usize, teacher: bool) -> Minibatch {
-        let (no, nc, na) = (ac.actor.input_size(), ac.critic.input_size(), ac.num_actions());
+        let (no, nc, na) = (
+            ac.actor.input_size(),
+            ac.critic.input_size(),
+            ac.num_actions(),
+        );
         fn v(rng: &mut Rng, n: usize, s: f32) -> Vec<f32> {
             (0..n).map(|_| rng.symmetric() * s).collect()
         }
         let obs = v(rng, b * no, 1.0);
         let critic_obs = v(rng, b * nc, 1.0);
         let mut ws = Workspace::new();
-        let mu = ac.actor.forward(ac.actor_params(), &obs, b, &mut ws, Par::Seq).to_vec();
+        let mu = ac
+            .actor
+            .forward(ac.actor_params(), &obs, b, &mut ws, Par::Seq)
+            .to_vec();
         let sigma: Vec<f32> = ac.log_std().iter().map(|l| l.exp()).collect();
-        let actions: Vec<f32> = mu.iter().zip(v(rng, b * na, 0.3)).map(|(m, n)| m + n).collect();
+        let actions: Vec<f32> = mu
+            .iter()
+            .zip(v(rng, b * na, 0.3))
+            .map(|(m, n)| m + n)
+            .collect();
         // Old log-probs a little off the current policy so that ratios differ from 1 but stay inside the clip.
         let old_log_prob = (0..b)
             .map(|i| {
@@ -194,7 +244,11 @@ mod tests {
             size: b,
             obs,
             critic_obs,
-            ref_actions: if teacher { v(rng, b * na, 1.0) } else { Vec::new() },
+            ref_actions: if teacher {
+                v(rng, b * na, 1.0)
+            } else {
+                Vec::new()
+            },
             old_mu: mu.iter().map(|m| m + 0.01).collect(),
             old_sigma: sigma.iter().map(|s| s * 1.1).collect(),
             actions,
@@ -209,7 +263,13 @@ mod tests {
         let mut rng = Rng::new(11, 0);
         let ac = ActorCritic::new(5, 7, 3, &[8, 6], &[9], act, 0.7, &mut rng);
         let mb = batch(&mut rng, &ac, 6, true);
-        let c = LossCoefs { clip_param: 0.2, value_loss_coef: 1.0, entropy_coef: 0.01, use_clipped_value_loss: clipped_value, beta: 0.5 };
+        let c = LossCoefs {
+            clip_param: 0.2,
+            value_loss_coef: 1.0,
+            entropy_coef: 0.01,
+            use_clipped_value_loss: clipped_value,
+            beta: 0.5,
+        };
         let mut ws = LossWorkspace::new();
         let mut grad = vec![0.0; ac.params.len()];
         minibatch_loss(&ac, &mb, &c, &mut ws, Some(&mut grad), Par::Seq);
@@ -226,7 +286,11 @@ mod tests {
             let fd = ((up - down) / (2.0 * h as f64)) as f32;
             let err = (fd - grad[j]).abs() / (fd.abs().max(grad[j].abs()).max(1e-2));
             worst = worst.max(err);
-            assert!(err < 3e-2, "{act:?}: param {j}: analytic {} vs finite difference {fd}", grad[j]);
+            assert!(
+                err < 3e-2,
+                "{act:?}: param {j}: analytic {} vs finite difference {fd}",
+                grad[j]
+            );
         }
         assert!(worst < 3e-2);
     }
@@ -250,15 +314,31 @@ mod tests {
         let ac = ActorCritic::new(4, 4, 2, &[5], &[5], Activation::Elu, 1.0, &mut rng);
         let mut mb = batch(&mut rng, &ac, 4, true);
         let mut ws = Workspace::new();
-        mb.ref_actions = ac.actor.forward(ac.actor_params(), &mb.obs, 4, &mut ws, Par::Seq).to_vec();
-        let only_teacher = LossCoefs { clip_param: 0.2, value_loss_coef: 0.0, entropy_coef: 0.0, use_clipped_value_loss: true, beta: 1.0 };
+        mb.ref_actions = ac
+            .actor
+            .forward(ac.actor_params(), &mb.obs, 4, &mut ws, Par::Seq)
+            .to_vec();
+        let only_teacher = LossCoefs {
+            clip_param: 0.2,
+            value_loss_coef: 0.0,
+            entropy_coef: 0.0,
+            use_clipped_value_loss: true,
+            beta: 1.0,
+        };
         mb.advantages.iter_mut().for_each(|a| *a = 0.0);
         let mut lws = LossWorkspace::new();
         let mut grad = vec![0.0; ac.params.len()];
         let parts = minibatch_loss(&ac, &mb, &only_teacher, &mut lws, Some(&mut grad), Par::Seq);
-        assert!((parts.teacher - LN_SQRT_2PI).abs() < 1e-5, "NLL at the mean with sigma 1 is ln sqrt(2 pi): {}", parts.teacher);
+        assert!(
+            (parts.teacher - LN_SQRT_2PI).abs() < 1e-5,
+            "NLL at the mean with sigma 1 is ln sqrt(2 pi): {}",
+            parts.teacher
+        );
         for g in &grad[ac.log_std_range()] {
-            assert!(*g > 0.0, "teacher gradient on log-std {g} must push sigma down");
+            assert!(
+                *g > 0.0,
+                "teacher gradient on log-std {g} must push sigma down"
+            );
         }
         // A gradient step on the teacher term alone lowers the mean std.
         let mut stepped = ac.clone();

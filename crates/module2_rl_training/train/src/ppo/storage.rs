@@ -26,7 +26,14 @@ pub struct Rollout {
 }
 
 impl Rollout {
-    pub fn new(num_envs: usize, steps: usize, num_obs: usize, num_critic_obs: usize, num_actions: usize, with_reference: bool) -> Self {
+    pub fn new(
+        num_envs: usize,
+        steps: usize,
+        num_obs: usize,
+        num_critic_obs: usize,
+        num_actions: usize,
+        with_reference: bool,
+    ) -> Self {
         let n = num_envs * steps;
         Self {
             num_envs,
@@ -37,7 +44,11 @@ impl Rollout {
             obs: vec![0.0; n * num_obs],
             critic_obs: vec![0.0; n * num_critic_obs],
             actions: vec![0.0; n * num_actions],
-            ref_actions: if with_reference { vec![0.0; n * num_actions] } else { Vec::new() },
+            ref_actions: if with_reference {
+                vec![0.0; n * num_actions]
+            } else {
+                Vec::new()
+            },
             mu: vec![0.0; n * num_actions],
             sigma: vec![0.0; num_actions],
             log_prob: vec![0.0; n],
@@ -66,7 +77,11 @@ impl Rollout {
             let mut adv = 0.0f32;
             for t in (0..self.steps).rev() {
                 let i = t * n + e;
-                let next_value = if t + 1 == self.steps { last_values[e] } else { self.values[i + n] };
+                let next_value = if t + 1 == self.steps {
+                    last_values[e]
+                } else {
+                    self.values[i + n]
+                };
                 let not_done = if self.dones[i] { 0.0 } else { 1.0 };
                 let delta = self.rewards[i] + not_done * gamma * next_value - self.values[i];
                 adv = delta + not_done * gamma * lam * adv;
@@ -78,10 +93,17 @@ impl Rollout {
             let m = self.advantages.len() as f64;
             let mean = self.advantages.iter().map(|a| *a as f64).sum::<f64>() / m;
             // torch.std is the unbiased estimate.
-            let var = self.advantages.iter().map(|a| (*a as f64 - mean).powi(2)).sum::<f64>() / (m - 1.0).max(1.0);
+            let var = self
+                .advantages
+                .iter()
+                .map(|a| (*a as f64 - mean).powi(2))
+                .sum::<f64>()
+                / (m - 1.0).max(1.0);
             let std = var.sqrt() as f32;
             let mean = mean as f32;
-            self.advantages.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+            self.advantages
+                .iter_mut()
+                .for_each(|a| *a = (*a - mean) / (std + 1e-8));
         }
     }
 }

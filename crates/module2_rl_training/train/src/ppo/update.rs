@@ -30,11 +30,24 @@ pub struct Ppo {
 
 impl Ppo {
     pub fn new(cfg: AlgorithmConfig, num_params: usize) -> Self {
-        Self { adam: Adam::new(num_params, cfg.learning_rate), cfg, ws: LossWorkspace::new(), mb: Minibatch::default(), grad: vec![0.0; num_params] }
+        Self {
+            adam: Adam::new(num_params, cfg.learning_rate),
+            cfg,
+            ws: LossWorkspace::new(),
+            mb: Minibatch::default(),
+            grad: vec![0.0; num_params],
+        }
     }
 
     /// Runs the update; `beta` is this iteration's teacher coefficient.
-    pub fn update(&mut self, ac: &mut ActorCritic, r: &Rollout, beta: f32, rng: &mut Rng, par: Par) -> UpdateStats {
+    pub fn update(
+        &mut self,
+        ac: &mut ActorCritic,
+        r: &Rollout,
+        beta: f32,
+        rng: &mut Rng,
+        par: Par,
+    ) -> UpdateStats {
         let cfg = self.cfg.clone();
         let n = r.len();
         let mb_size = (n / cfg.num_mini_batches).max(1);
@@ -62,7 +75,14 @@ impl Ppo {
                 gather(&mut self.mb, r, idx);
                 // KL of the policy as it stands (before this minibatch's step) drives the schedule.
                 self.grad.iter_mut().for_each(|g| *g = 0.0);
-                let parts = minibatch_loss(ac, &self.mb, &coefs, &mut self.ws, Some(&mut self.grad), par);
+                let parts = minibatch_loss(
+                    ac,
+                    &self.mb,
+                    &coefs,
+                    &mut self.ws,
+                    Some(&mut self.grad),
+                    par,
+                );
                 if cfg.schedule == Schedule::Adaptive && parts.kl.is_finite() {
                     let lr = &mut self.adam.lr;
                     if parts.kl > 2.0 * cfg.desired_kl {
@@ -71,7 +91,9 @@ impl Ppo {
                         *lr = (*lr * 1.5).min(1e-2);
                     }
                 }
-                norms += self.adam.step(&mut ac.params, &self.grad, Some(cfg.max_grad_norm));
+                norms += self
+                    .adam
+                    .step(&mut ac.params, &self.grad, Some(cfg.max_grad_norm));
                 sum.surrogate += parts.surrogate;
                 sum.value += parts.value;
                 sum.entropy += parts.entropy;

@@ -30,7 +30,13 @@ impl PdBalance {
                 }
             })
             .collect();
-        Self { k_tilt: 1.0, k_rate: 0.1, k_vel: 0.2, axes, scale: env.robot().action_scale as f32 }
+        Self {
+            k_tilt: 1.0,
+            k_rate: 0.1,
+            k_vel: 0.2,
+            axes,
+            scale: env.robot().action_scale as f32,
+        }
     }
 }
 
@@ -39,7 +45,12 @@ impl ReferencePolicy for PdBalance {
         "PD stand-and-balance controller".into()
     }
 
-    fn act(&mut self, env: &LocomotionEnv, _obs: &[f32], out: &mut [f32]) -> Result<(), TrainError> {
+    fn act(
+        &mut self,
+        env: &LocomotionEnv,
+        _obs: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), TrainError> {
         let n = self.axes.len();
         for e in 0..env.num_envs() {
             let s = env.state(e);

@@ -24,14 +24,29 @@ pub trait ReferencePolicy: Send {
 }
 
 /// Builds a reference policy from `kind:path` (`onnx:<file>`, `checkpoint:<file>`) or `sine` / `pd`.
-pub fn from_spec(spec: &str, env: &LocomotionEnv, cfg: &ReferenceConfig) -> Result<Box<dyn ReferencePolicy>, TrainError> {
+pub fn from_spec(
+    spec: &str,
+    env: &LocomotionEnv,
+    cfg: &ReferenceConfig,
+) -> Result<Box<dyn ReferencePolicy>, TrainError> {
     let (kind, arg) = spec.split_once(':').unwrap_or((spec, ""));
-    let err = |m: String| TrainError::Reference { spec: spec.to_string(), message: m };
+    let err = |m: String| TrainError::Reference {
+        spec: spec.to_string(),
+        message: m,
+    };
     match kind {
-        "onnx" if !arg.is_empty() => Ok(Box::new(OnnxReference::load(Path::new(arg), env, &cfg.obs_names)?)),
-        "checkpoint" if !arg.is_empty() => Ok(Box::new(CheckpointPolicy::load(Path::new(arg), env)?)),
+        "onnx" if !arg.is_empty() => Ok(Box::new(OnnxReference::load(
+            Path::new(arg),
+            env,
+            &cfg.obs_names,
+        )?)),
+        "checkpoint" if !arg.is_empty() => {
+            Ok(Box::new(CheckpointPolicy::load(Path::new(arg), env)?))
+        }
         "sine" => Ok(Box::new(SineGait::new(env, cfg).map_err(err)?)),
         "pd" | "controller" => Ok(Box::new(PdBalance::new(env))),
-        _ => Err(err("expected onnx:<file>, checkpoint:<file>, sine or pd".into())),
+        _ => Err(err(
+            "expected onnx:<file>, checkpoint:<file>, sine or pd".into()
+        )),
     }
 }

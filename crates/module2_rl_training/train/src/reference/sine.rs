@@ -25,7 +25,10 @@ impl SineGait {
                     let name = j.name.to_lowercase();
                     if name.contains("knee") {
                         0.3
-                    } else if name.contains("hip") && !name.contains("roll") && !name.contains("yaw") {
+                    } else if name.contains("hip")
+                        && !name.contains("roll")
+                        && !name.contains("yaw")
+                    {
                         0.15
                     } else {
                         0.0
@@ -36,17 +39,37 @@ impl SineGait {
                 .iter()
                 .map(|j| {
                     let name = j.name.to_lowercase();
-                    if name.contains("right") || name.contains("_r_") || name.ends_with("_r") { 0.5 } else { 0.0 }
+                    if name.contains("right") || name.contains("_r_") || name.ends_with("_r") {
+                        0.5
+                    } else {
+                        0.0
+                    }
                 })
                 .collect();
             (amp, phase)
         } else {
-            (cfg.sine_amplitudes.clone(), if cfg.sine_phases.is_empty() { vec![0.0; n] } else { cfg.sine_phases.clone() })
+            (
+                cfg.sine_amplitudes.clone(),
+                if cfg.sine_phases.is_empty() {
+                    vec![0.0; n]
+                } else {
+                    cfg.sine_phases.clone()
+                },
+            )
         };
         if amplitudes.len() != n || phases.len() != n {
-            return Err(format!("sine_amplitudes and sine_phases need {n} values (one per joint), got {} and {}", amplitudes.len(), phases.len()));
+            return Err(format!(
+                "sine_amplitudes and sine_phases need {n} values (one per joint), got {} and {}",
+                amplitudes.len(),
+                phases.len()
+            ));
         }
-        Ok(Self { frequency: cfg.sine_frequency, amplitudes, phases, scale: env.robot().action_scale as f32 })
+        Ok(Self {
+            frequency: cfg.sine_frequency,
+            amplitudes,
+            phases,
+            scale: env.robot().action_scale as f32,
+        })
     }
 }
 
@@ -55,12 +78,18 @@ impl ReferencePolicy for SineGait {
         format!("sine gait at {} Hz", self.frequency)
     }
 
-    fn act(&mut self, env: &LocomotionEnv, _obs: &[f32], out: &mut [f32]) -> Result<(), TrainError> {
+    fn act(
+        &mut self,
+        env: &LocomotionEnv,
+        _obs: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), TrainError> {
         let n = self.amplitudes.len();
         for e in 0..env.num_envs() {
             let t = env.state(e).episode_time;
             for j in 0..n {
-                let offset = self.amplitudes[j] * (std::f32::consts::TAU * (self.frequency * t + self.phases[j])).sin();
+                let offset = self.amplitudes[j]
+                    * (std::f32::consts::TAU * (self.frequency * t + self.phases[j])).sin();
                 out[e * n + j] = offset / self.scale;
             }
         }

@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..").canonicalize().unwrap()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../..")
+        .canonicalize()
+        .unwrap()
 }
 
 pub fn out_dir(name: &str) -> PathBuf {
@@ -38,12 +41,27 @@ pub fn reward() -> Arc<dyn anybipe_sim::RewardFn> {
     Arc::new(anybipe_rewards::reference::for_robot("pointfoot").unwrap())
 }
 
-pub fn train(dir: &Path, opts: TrainOptions, reference: Option<&str>, extra: &str) -> (Trainer, anybipe_train::Summary) {
+pub fn train(
+    dir: &Path,
+    opts: TrainOptions,
+    reference: Option<&str>,
+    extra: &str,
+) -> (Trainer, anybipe_train::Summary) {
     let spec = reference.map(str::to_string);
-    let build = move |env: &LocomotionEnv, cfg: &TrainConfig| from_spec(spec.as_deref().unwrap(), env, &cfg.reference);
-    let opts = TrainOptions { out_dir: dir.to_path_buf(), ..opts };
-    let mut t = Trainer::new(small_env(extra), reward(), reference.map(|_| &build as _), opts).unwrap();
+    let build = move |env: &LocomotionEnv, cfg: &TrainConfig| {
+        from_spec(spec.as_deref().unwrap(), env, &cfg.reference)
+    };
+    let opts = TrainOptions {
+        out_dir: dir.to_path_buf(),
+        ..opts
+    };
+    let mut t = Trainer::new(
+        small_env(extra),
+        reward(),
+        reference.map(|_| &build as _),
+        opts,
+    )
+    .unwrap();
     let s = t.run(&mut |_| {}).unwrap();
     (t, s)
 }
-
