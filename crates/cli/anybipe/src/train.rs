@@ -80,6 +80,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     println!("{}", trainer.describe());
     if trainer.iteration() > 0 {
         println!("resuming after iteration {}", trainer.iteration());
+    } else if args.resume {
+        println!("no checkpoint in {}: starting a new run", args.out.display());
     }
     let total = trainer.cfg.max_iterations as u64;
     let bar = ProgressBar::new(total);
@@ -125,7 +127,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
             summary.learning_s,
             100.0 * summary.learning_s / total_s
         );
-        let _ = collect_other;
     }
     if let Some(c) = &summary.checkpoint {
         println!("checkpoint: {}", c.display());

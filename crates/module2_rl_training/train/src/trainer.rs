@@ -147,6 +147,13 @@ impl Trainer {
         } else {
             Par::Threads(threads)
         };
+        // Never overwrite a run the user already has: a folder with checkpoints is resumed or refused.
+        if !opts.resume && let Some(existing) = Checkpoint::latest(&opts.out_dir) {
+            return Err(TrainError::Config {
+                path: opts.out_dir.clone(),
+                message: format!("already holds a run ({}); resume it with --resume or choose another --out", existing.display()),
+            });
+        }
         std::fs::create_dir_all(&opts.out_dir).map_err(|e| TrainError::io(&opts.out_dir, e))?;
         let writer = EventWriter::create(&opts.out_dir)?;
         let mut t = Self {
