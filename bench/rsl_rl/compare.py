@@ -32,17 +32,28 @@ NUM_ENVS = 256
 STEPS_PER_ENV = 24
 
 
+def busy_processes() -> list[str]:
+    """Other processes that would take cores from the timings: an `anybipe train`, a cargo build."""
+    found = []
+    for args in (["-f", "anybipe train"], ["-x", "cargo"], ["-x", "rustc"]):
+        r = subprocess.run(["pgrep", "-a", *args], capture_output=True, text=True)
+        for line in r.stdout.splitlines():
+            pid, _, cmd = line.partition(" ")
+            if int(pid) != os.getpid():
+                found.append(f"{pid} {cmd[:60]}")
+    return found
+
+
 def wait_for_idle_cpu(max_minutes: float) -> None:
-    """Waits while another `anybipe train` runs: it would take both cores from the timings."""
+    """Waits while another `anybipe train` or a cargo build runs: it would take both cores."""
     deadline = time.time() + max_minutes * 60
     while True:
-        r = subprocess.run(["pgrep", "-f", "anybipe train"], capture_output=True, text=True)
-        pids = [p for p in r.stdout.split() if int(p) != os.getpid()]
-        if not pids:
+        busy = busy_processes()
+        if not busy:
             return
         if time.time() > deadline:
-            sys.exit(f"another `anybipe train` (pid {', '.join(pids)}) is still running after {max_minutes} min; not timing")
-        print(f"waiting: `anybipe train` is running (pid {', '.join(pids)}) ...", flush=True)
+            sys.exit(f"still busy after {max_minutes} min ({'; '.join(busy)}); not timing")
+        print(f"waiting for: {'; '.join(busy)}", flush=True)
         time.sleep(30)
 
 

@@ -289,10 +289,9 @@ impl Trainer {
             self.obs_norm.apply(out.obs, &mut obs_n);
             self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
             if let Some(reference) = self.reference.as_mut() {
-                let raw = out.obs.to_vec();
                 reference.act(
                     &self.env,
-                    &raw,
+                    out.obs,
                     &mut self.rollout.ref_actions[t * n * na..(t + 1) * n * na],
                 )?;
             }

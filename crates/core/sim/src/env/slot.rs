@@ -35,7 +35,11 @@ macro_rules! state_fields {
             feet_last_air_time feet_last_swing_height feet_contact_time body_contact body_contact_forces
             gait_phase gait_period terrain_level total_mass)
     };
-    (@ put, $s:expr, $w:expr; $($f:ident)*) => { $( $w.put(&$s.$f); )* };
+    (@ put, $s:expr, $w:expr; $($f:ident)*) => {
+        // Exhaustive on purpose: a field added to `State` but not listed here fails to compile.
+        let State { $($f: _),* } = &$s;
+        $( $w.put(&$s.$f); )*
+    };
     (@ get, $s:expr, $r:expr; $($f:ident)*) => { $( $s.$f = $r.get()?; )* };
 }
 
