@@ -144,8 +144,10 @@ def run_rsl_rl(hidden: list[int], iterations: int, stepping: str, threads: int, 
         n = len(times)
         if n % 10 == 0:
             c, l = times[-1]
-            print(f"  rsl_rl it {n:4d}  collection {c:.3f} s  learning {l:.3f} s  "
-                  f"{NUM_ENVS * STEPS_PER_ENV / (c + l):7.0f} steps/s", flush=True)
+            lg = runner.logger
+            mean = lambda q: sum(q) / len(q) if q else float("nan")
+            print(f"  rsl_rl it {n:4d}  {NUM_ENVS * STEPS_PER_ENV / (c + l):7.0f} steps/s  collection {c:.3f} s  "
+                  f"learning {l:.3f} s  reward {mean(lg.rewbuffer):8.3f}  ep len {mean(lg.lenbuffer):6.1f}", flush=True)
 
     runner.logger.log = log
     with contextlib.redirect_stdout(io.StringIO()):
