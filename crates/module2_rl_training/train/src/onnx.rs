@@ -1137,33 +1137,4 @@ mod tests {
         });
         std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     }
-
-    /// Prints load and batch-1 latency (informative; run with --nocapture).
-    #[test]
-    fn timing_report() {
-        let actor = Actor::random(&[30, 512, 256, 128, 6], OnnxActivation::Elu, None, 11);
-        let path = temp_path("timing.onnx");
-        export_actor(&path, &actor.export()).unwrap();
-        let t0 = std::time::Instant::now();
-        let policy = OnnxPolicy::load(&path).unwrap();
-        let load = t0.elapsed();
-        let mut out = Vec::new();
-        let obs1 = vec![0.1f32; 30];
-        policy.run(&obs1, 1, &mut out).unwrap();
-        let reps = 200;
-        let t0 = std::time::Instant::now();
-        for _ in 0..reps {
-            policy.run(&obs1, 1, &mut out).unwrap();
-        }
-        let b1 = t0.elapsed() / reps;
-        let obs = vec![0.1f32; 30 * 1024];
-        policy.run(&obs, 1024, &mut out).unwrap();
-        let t0 = std::time::Instant::now();
-        for _ in 0..5 {
-            policy.run(&obs, 1024, &mut out).unwrap();
-        }
-        let b1024 = t0.elapsed() / 5;
-        eprintln!("[30,512,256,128,6] ELU: load {load:?}, batch 1 {b1:?}, batch 1024 {b1024:?}");
-        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
-    }
 }
