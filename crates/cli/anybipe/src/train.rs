@@ -117,8 +117,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
         l.mean_reward, l.mean_episode_length, l.mean_success, l.mean_std
     );
     if total_s > 0.0 {
-        let collect_other =
-            summary.collection_s - summary.reward_s / trainer.env.threads().max(1) as f64;
         println!(
             "cost split: collection {:.1} s ({:.0} %, of which reward evaluation {:.2} CPU-s), learning {:.1} s ({:.0} %)",
             summary.collection_s,

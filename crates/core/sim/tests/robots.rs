@@ -4,11 +4,8 @@ mod common;
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use common::*;
 
-fn env_of(task: &std::path::Path, extra: &str) -> LocomotionEnv {
-    let (t, r) = TaskConfig::load(task).expect("task loads");
-    let text = std::fs::read_to_string(task).unwrap();
-    let _ = text;
-    let (mut t, r) = if extra.is_empty() { (t, r) } else { (t, r) };
+fn env_of(task: &std::path::Path) -> LocomotionEnv {
+    let (mut t, r) = TaskConfig::load(task).expect("task loads");
     t.env.num_envs = 2;
     LocomotionEnv::new(t, r).expect("env builds")
 }
@@ -22,7 +19,7 @@ fn shipped_tasks_build_with_the_expected_layouts() {
         ("humanoid12_flat", 12, 47),
     ];
     for (name, dof, obs) in cases {
-        let env = env_of(&task(name), "");
+        let env = env_of(&task(name));
         assert_eq!(env.num_actions(), dof, "{name}");
         assert_eq!(
             env.layout().num_obs(),
@@ -39,7 +36,7 @@ fn shipped_tasks_build_with_the_expected_layouts() {
         );
     }
     // h1 follows unitree_rl_gym: 41 observations without base linear velocity.
-    let h1 = env_of(&task("h1_flat"), "");
+    let h1 = env_of(&task("h1_flat"));
     assert!(
         !h1.layout()
             .policy
@@ -48,7 +45,7 @@ fn shipped_tasks_build_with_the_expected_layouts() {
     );
     assert!(h1.layout().privileged.iter().any(|n| n == "base_lin_vel_x"));
     // The rough task's critic sees 17 x 11 height samples.
-    let rough = env_of(&task("pointfoot_rough"), "");
+    let rough = env_of(&task("pointfoot_rough"));
     assert_eq!(
         rough
             .layout()
@@ -62,7 +59,7 @@ fn shipped_tasks_build_with_the_expected_layouts() {
 
 #[test]
 fn shipped_robots_match_their_spec_figures() {
-    let pf = env_of(&task("pointfoot_flat"), "");
+    let pf = env_of(&task("pointfoot_flat"));
     let m = pf.robot().total_mass;
     assert!((14.0..24.0).contains(&m), "point-foot mass {m}");
     assert!(
@@ -71,7 +68,7 @@ fn shipped_robots_match_their_spec_figures() {
             .iter()
             .all(|j| j.torque_limit == 80.0 && j.kp == 40.0 && j.kd == 1.5)
     );
-    let h1 = env_of(&task("h1_flat"), "");
+    let h1 = env_of(&task("h1_flat"));
     assert!(
         (40.0..60.0).contains(&h1.robot().total_mass),
         "h1 mass {}",
