@@ -92,24 +92,24 @@ fn humanoid12_upper_body_stays_locked() {
     assert_eq!(locked.len(), 9, "waist and two arms");
     let mut env = LocomotionEnv::new(t, r).unwrap();
     let model = env.robot().model.clone();
-    let ids: Vec<usize> = locked
+    let adrs: Vec<usize> = locked
         .iter()
         .map(|n| {
-            model
-                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, n)
-                .expect("locked joint exists in the model")
+            let j = model.name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, n).expect("locked joint exists in the model");
+            model.jnt_qposadr()[j] as usize
         })
         .collect();
-    assert_eq!(
-        model.ffi().neq as usize,
-        9,
-        "one equality constraint per locked joint"
-    );
-    let _ = ids;
+    assert_eq!(model.ffi().neq as usize, 9, "one equality constraint per locked joint");
     let actions = vec![0.0; env.num_actions()];
-    for _ in 0..50 {
+    for _ in 0..25 {
         env.step(&actions);
+        for (name, &a) in locked.iter().zip(&adrs) {
+            let q = env.qpos(0)[a];
+            assert!(q.abs() < 0.05, "locked joint {name} moved to {q}");
+        }
     }
+    // The robot is not frozen as a whole: its legs move while the arms stay locked.
+    assert!(env.state(0).dof_vel.iter().any(|v| v.abs() > 1e-3), "the legs did move");
     // The policy never sees the locked joints.
     assert!(
         !env.layout()

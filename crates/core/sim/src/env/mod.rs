@@ -323,6 +323,11 @@ impl LocomotionEnv {
         &self.slots[i].state
     }
 
+    /// MuJoCo's generalised positions of env `i` (all joints, locked ones included).
+    pub fn qpos(&self, i: usize) -> &[f64] {
+        self.slots[i].qpos()
+    }
+
     /// Terrain level of env `i`.
     pub fn terrain_level(&self, i: usize) -> usize {
         self.slots[i].level

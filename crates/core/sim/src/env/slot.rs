@@ -578,6 +578,11 @@ impl Slot {
         self.resample_commands(shared);
     }
 
+    /// MuJoCo's generalised positions.
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+
     /// Appends everything this env needs to continue bit for bit: its MuJoCo state and its bookkeeping.
     pub fn snapshot(&self, w: &mut Writer) {
         let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
