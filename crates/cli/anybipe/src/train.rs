@@ -81,7 +81,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if trainer.iteration() > 0 {
         println!("resuming after iteration {}", trainer.iteration());
     } else if args.resume {
-        println!("no checkpoint in {}: starting a new run", args.out.display());
+        println!(
+            "no checkpoint in {}: starting a new run",
+            args.out.display()
+        );
     }
     let total = trainer.cfg.max_iterations as u64;
     let bar = ProgressBar::new(total);

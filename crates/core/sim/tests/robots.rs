@@ -95,11 +95,17 @@ fn humanoid12_upper_body_stays_locked() {
     let adrs: Vec<usize> = locked
         .iter()
         .map(|n| {
-            let j = model.name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, n).expect("locked joint exists in the model");
+            let j = model
+                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, n)
+                .expect("locked joint exists in the model");
             model.jnt_qposadr()[j] as usize
         })
         .collect();
-    assert_eq!(model.ffi().neq as usize, 9, "one equality constraint per locked joint");
+    assert_eq!(
+        model.ffi().neq as usize,
+        9,
+        "one equality constraint per locked joint"
+    );
     let actions = vec![0.0; env.num_actions()];
     for _ in 0..25 {
         env.step(&actions);
@@ -109,7 +115,10 @@ fn humanoid12_upper_body_stays_locked() {
         }
     }
     // The robot is not frozen as a whole: its legs move while the arms stay locked.
-    assert!(env.state(0).dof_vel.iter().any(|v| v.abs() > 1e-3), "the legs did move");
+    assert!(
+        env.state(0).dof_vel.iter().any(|v| v.abs() > 1e-3),
+        "the legs did move"
+    );
     // The policy never sees the locked joints.
     assert!(
         !env.layout()

@@ -148,10 +148,15 @@ impl Trainer {
             Par::Threads(threads)
         };
         // Never overwrite a run the user already has: a folder with checkpoints is resumed or refused.
-        if !opts.resume && let Some(existing) = Checkpoint::latest(&opts.out_dir) {
+        if !opts.resume
+            && let Some(existing) = Checkpoint::latest(&opts.out_dir)
+        {
             return Err(TrainError::Config {
                 path: opts.out_dir.clone(),
-                message: format!("already holds a run ({}); resume it with --resume or choose another --out", existing.display()),
+                message: format!(
+                    "already holds a run ({}); resume it with --resume or choose another --out",
+                    existing.display()
+                ),
             });
         }
         std::fs::create_dir_all(&opts.out_dir).map_err(|e| TrainError::io(&opts.out_dir, e))?;

@@ -53,9 +53,20 @@ fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
     );
     assert!(dir.join("model_4.ckpt").exists() && dir.join("policy.onnx").exists());
     // A new run into a folder that holds one is refused, so nothing is overwritten.
-    let again = Trainer::new(small_env(""), reward(), None, TrainOptions { out_dir: dir.clone(), ..Default::default() });
+    let again = Trainer::new(
+        small_env(""),
+        reward(),
+        None,
+        TrainOptions {
+            out_dir: dir.clone(),
+            ..Default::default()
+        },
+    );
     let err = again.err().expect("refused").to_string();
-    assert!(err.contains("already holds a run") && err.contains("--resume"), "{err}");
+    assert!(
+        err.contains("already holds a run") && err.contains("--resume"),
+        "{err}"
+    );
 }
 
 #[test]
