@@ -13,7 +13,7 @@
 //! - [`Par`]: how many threads the products may use; `Par::Seq` is bit-for-bit reproducible.
 //!
 //! A typical update of one network:
-//! ```ignore
+//! ```text
 //! let out = net.forward(&params, &obs, batch, &mut ws, Par::Threads(2)).to_vec();
 //! let d_out = loss_gradient(&out);              // dLoss/dOutput, [batch x out]
 //! grad.fill(0.0);
