@@ -395,19 +395,12 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
     let mut out = Vec::with_capacity(count);
     for _ in 0..count {
         let mut m = (*robot.model).clone();
-        let draw = |r: &mut Rng, x: &crate::config::Randomize, off: f64| {
-            if x.enabled {
-                r.uniform(x.range[0] as f32, x.range[1] as f32) as f64
-            } else {
-                off
-            }
-        };
-        let friction = draw(&mut rng, &dr.friction, task.terrain.friction);
-        let added_mass = draw(&mut rng, &dr.added_mass, 0.0);
+        let friction = dr.friction.draw(&mut rng, task.terrain.friction);
+        let added_mass = dr.added_mass.draw(&mut rng, 0.0);
         let com_offset = [
-            draw(&mut rng, &dr.com_offset, 0.0),
-            draw(&mut rng, &dr.com_offset, 0.0),
-            draw(&mut rng, &dr.com_offset, 0.0),
+            dr.com_offset.draw(&mut rng, 0.0),
+            dr.com_offset.draw(&mut rng, 0.0),
+            dr.com_offset.draw(&mut rng, 0.0),
         ];
         if dr.friction.enabled {
             let fr = m.geom_friction_mut();

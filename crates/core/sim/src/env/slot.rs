@@ -527,17 +527,10 @@ impl Slot {
         }
         self.data.forward();
         let dr = &task.domain_rand;
-        let draw = |r: &mut Rng, x: &crate::config::Randomize| {
-            if x.enabled {
-                r.uniform(x.range[0] as f32, x.range[1] as f32) as f64
-            } else {
-                1.0
-            }
-        };
         self.drive = Drive {
-            kp_scale: draw(r, &dr.kp_scale),
-            kd_scale: draw(r, &dr.kd_scale),
-            motor_strength: draw(r, &dr.motor_strength),
+            kp_scale: dr.kp_scale.draw(r, 1.0),
+            kd_scale: dr.kd_scale.draw(r, 1.0),
+            motor_strength: dr.motor_strength.draw(r, 1.0),
             latency: if dr.action_latency.enabled {
                 let (lo, hi) = (
                     dr.action_latency.range[0].round() as usize,
