@@ -1,6 +1,8 @@
 //! Shared build script of every crate that links MuJoCo: it fails early with the set-up command when
 //! the library is missing, and bakes the library folder into the rpath of this crate's binaries,
-//! tests and benches so that they run without `LD_LIBRARY_PATH`.
+//! tests and benches so that they run without `LD_LIBRARY_PATH`. It also records the exact compiler
+//! (`ANYBIPE_RUSTC_COMMIT`): reward candidates must be compiled by the same one, since they receive
+//! `&State` (with its `Vec`s) across a library boundary.
 use std::path::PathBuf;
 
 fn main() {
@@ -25,4 +27,13 @@ fn main() {
         );
     }
     println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let version = std::process::Command::new(&rustc)
+        .arg("-vV")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .and_then(|v| v.lines().find_map(|l| l.strip_prefix("commit-hash: ").map(str::to_string)))
+        .unwrap_or_default();
+    println!("cargo::rustc-env=ANYBIPE_RUSTC_COMMIT={version}");
 }

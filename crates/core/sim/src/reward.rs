@@ -9,4 +9,9 @@ pub trait RewardFn: Send + Sync {
     fn term_names(&self) -> Vec<String>;
     /// Writes one value per term into `out` (scales included, not yet multiplied by dt).
     fn evaluate(&self, state: &State, out: &mut [f32]);
+    /// A fault the reward hit while evaluating (a compiled candidate's term that panicked): the
+    /// trainer stops with this message instead of learning from NaN.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }

@@ -4,8 +4,11 @@
 //! it alone, so it must stay small, stable and safe to link. [`reference_table`] turns the field
 //! docs into the Markdown variable reference table that the LLM prompts quote.
 
+mod layout;
 mod state;
 mod table;
+
+pub use layout::{field_offsets, layout_fingerprint};
 
 pub use state::State;
 pub use table::{CatalogField, catalog_fields, reference_table};

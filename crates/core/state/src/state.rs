@@ -5,6 +5,7 @@
 /// field documents meaning, then a line `unit: .. | frame: .. | shape: ..` that the variable
 /// reference table is generated from.
 #[derive(Debug, Clone, Default, PartialEq)]
+#[repr(C)]
 pub struct State {
     /// Policy step: the time between two calls of the reward (sim dt times decimation).
     /// unit: s | frame: - | shape: scalar

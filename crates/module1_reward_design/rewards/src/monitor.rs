@@ -6,12 +6,13 @@ use anybipe_state::State;
 /// Temperature of the tracking exponentials: exp(-err^2 / sigma^2) with sigma^2 = 0.25.
 pub const TRACKING_SIGMA_SQ: f32 = 0.25;
 
-/// Names of the monitor terms, in order.
+/// Names of the monitor terms, in order. The `gt_` ("ground truth") prefix is reserved, so a
+/// candidate may still call its own terms `survival` or `tracking_lin_vel` as legged_gym does.
 pub const NAMES: [&str; 4] = [
-    "survival",
-    "tracking_lin_vel",
-    "tracking_ang_vel",
-    "success",
+    "gt_survival",
+    "gt_tracking_lin_vel",
+    "gt_tracking_ang_vel",
+    "gt_success",
 ];
 
 /// Index of the success term (the environment estimator E_train's per-step value).
@@ -36,8 +37,8 @@ fn success(s: &State) -> f32 {
     survival(s) * tracking_lin(s) * tracking_ang(s)
 }
 
-/// The monitor terms. Summed times dt over an episode, `survival` is the survival time (s) and
-/// `success` is E_train in seconds; divided by the episode length both have upper bound 1.
+/// The monitor terms. Summed times dt over an episode, `gt_survival` is the survival time (s) and
+/// `gt_success` is E_train in seconds; divided by the episode length both have upper bound 1.
 pub fn terms() -> FnTerms {
     FnTerms::new(&[
         (NAMES[0], survival),
@@ -47,7 +48,7 @@ pub fn terms() -> FnTerms {
     ])
 }
 
-/// Names a reward term must not take (the monitor's).
+/// Names a reward term must not take: the monitor's, and anything else under its `gt_` prefix.
 pub fn is_reserved(name: &str) -> bool {
-    NAMES.contains(&name) || name.starts_with("gt_")
+    name.starts_with("gt_")
 }

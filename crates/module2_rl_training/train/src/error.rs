@@ -23,6 +23,8 @@ pub enum TrainError {
     Tensorboard(#[from] crate::tensorboard::TbError),
     #[error("training diverged at iteration {iteration}: {what}")]
     Diverged { iteration: usize, what: String },
+    #[error("the reward failed at iteration {iteration}: {what}")]
+    Reward { iteration: usize, what: String },
 }
 
 impl TrainError {

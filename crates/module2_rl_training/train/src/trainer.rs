@@ -358,6 +358,12 @@ impl Trainer {
                 );
             }
         }
+        if let Some(what) = self.env.reward_failure() {
+            return Err(TrainError::Reward {
+                iteration: self.iteration,
+                what,
+            });
+        }
         let out = self.env.output();
         self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
         self.ac.critic.infer(
@@ -443,7 +449,7 @@ impl Trainer {
             }
             for (name, s) in monitor::NAMES.iter().zip(monitor_sums) {
                 w.add_scalar(
-                    &format!("Episode/gt_{name}"),
+                    &format!("Episode/{name}"),
                     it,
                     (s / finished as f64 / episode_s) as f32,
                 )?;

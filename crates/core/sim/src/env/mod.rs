@@ -185,6 +185,11 @@ impl LocomotionEnv {
         self.rebuild_slots();
     }
 
+    /// A fault the installed reward reported ([`RewardFn::failure`]), e.g. a candidate term that panicked.
+    pub fn reward_failure(&self) -> Option<String> {
+        self.shared.reward.as_ref().and_then(|r| r.failure())
+    }
+
     /// Everything needed to continue this batch bit for bit (MuJoCo states, random streams, episode
     /// bookkeeping). The task, reward and monitor are not included: restore into an env built alike.
     pub fn snapshot(&self) -> Vec<u8> {

@@ -1,0 +1,167 @@
+//! The worker's self-restriction, entered before any untrusted library is loaded: resource limits
+//! (CPU time, address space, file size, no core files), landlock (the whole file system read-only
+//! except the worker's own folder) and seccomp (no sockets, no new processes, no signals to others,
+//! no namespaces, no io_uring). The only way to a [`Sandboxed`] token is [`enter`], and loading a
+//! candidate needs one.
+use crate::error::CandidateError;
+use std::path::PathBuf;
+
+/// What the sandbox allows.
+#[derive(Debug, Clone)]
+pub struct Policy {
+    /// Folders that stay writable (the worker's output folder).
+    pub writable: Vec<PathBuf>,
+    /// CPU-time limit of the whole process (s); SIGXCPU ends it.
+    pub cpu_seconds: u64,
+    /// Address-space limit (bytes).
+    pub address_space: u64,
+    /// Largest file the process may write (bytes).
+    pub max_file_size: u64,
+}
+
+/// Proof that the calling process has restricted itself; what was enforced.
+#[derive(Debug)]
+pub struct Sandboxed {
+    /// Landlock's verdict: `fully enforced` or `partially enforced` (older kernels).
+    pub landlock: String,
+}
+
+/// Restricts the calling process for good. On systems other than Linux this is an error that says
+/// there is no sandbox; on Linux without landlock it is an error too (fail closed).
+pub fn enter(policy: &Policy) -> Result<Sandboxed, CandidateError> {
+    imp::enter(policy)
+}
+
+#[cfg(not(target_os = "linux"))]
+mod imp {
+    use super::*;
+    pub fn enter(_policy: &Policy) -> Result<Sandboxed, CandidateError> {
+        Err(CandidateError::Sandbox(
+            "there is no sandbox on this system (landlock and seccomp are Linux only): reward candidates can only be run on Linux".into(),
+        ))
+    }
+}
+
+#[cfg(target_os = "linux")]
+mod imp {
+    use super::*;
+    use crate::limits::set_limit;
+    use landlock::{
+        ABI, Access, AccessFs, Ruleset, RulesetAttr, RulesetCreatedAttr, RulesetStatus,
+        path_beneath_rules,
+    };
+    use seccompiler::{
+        SeccompAction, SeccompCmpArgLen, SeccompCmpOp, SeccompCondition, SeccompFilter,
+        SeccompRule, TargetArch,
+    };
+    use std::collections::BTreeMap;
+
+    fn err(what: &str, e: impl std::fmt::Display) -> CandidateError {
+        CandidateError::Sandbox(format!("{what}: {e}"))
+    }
+
+    pub fn enter(policy: &Policy) -> Result<Sandboxed, CandidateError> {
+        let rl = |e| err("setrlimit", e);
+        set_limit(libc::RLIMIT_CORE, 0, 0).map_err(rl)?;
+        set_limit(libc::RLIMIT_CPU, policy.cpu_seconds, policy.cpu_seconds + 1).map_err(rl)?;
+        set_limit(libc::RLIMIT_AS, policy.address_space, policy.address_space).map_err(rl)?;
+        set_limit(libc::RLIMIT_FSIZE, policy.max_file_size, policy.max_file_size).map_err(rl)?;
+        // SAFETY: prctl with constant arguments.
+        if unsafe { libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) } != 0 {
+            return Err(err("no_new_privs", std::io::Error::last_os_error()));
+        }
+        let landlock = restrict_files(policy)?;
+        restrict_syscalls()?;
+        Ok(Sandboxed { landlock })
+    }
+
+    fn restrict_files(policy: &Policy) -> Result<String, CandidateError> {
+        let abi = ABI::V3;
+        let status = Ruleset::default()
+            .handle_access(AccessFs::from_all(abi))
+            .and_then(|r| r.create())
+            .and_then(|r| r.add_rules(path_beneath_rules(["/"], AccessFs::from_read(abi))))
+            .and_then(|r| r.add_rules(path_beneath_rules(&policy.writable, AccessFs::from_all(abi))))
+            .and_then(|r| r.restrict_self())
+            .map_err(|e| err("landlock", e))?;
+        match status.ruleset {
+            RulesetStatus::FullyEnforced => Ok("fully enforced".into()),
+            RulesetStatus::PartiallyEnforced => Ok("partially enforced".into()),
+            RulesetStatus::NotEnforced => Err(CandidateError::Sandbox(
+                "landlock is not enforced by this kernel (needs Linux 5.13+ with landlock enabled); refusing to load untrusted code".into(),
+            )),
+        }
+    }
+
+    fn cond(arg: u8, op: SeccompCmpOp, value: u64) -> Result<SeccompCondition, CandidateError> {
+        SeccompCondition::new(arg, SeccompCmpArgLen::Qword, op, value).map_err(|e| err("seccomp", e))
+    }
+
+    fn install(rules: BTreeMap<i64, Vec<SeccompRule>>, errno: i32) -> Result<(), CandidateError> {
+        let arch = TargetArch::try_from(std::env::consts::ARCH).map_err(|e| err("seccomp", e))?;
+        let filter = SeccompFilter::new(
+            rules,
+            SeccompAction::Allow,
+            SeccompAction::Errno(errno as u32),
+            arch,
+        )
+        .map_err(|e| err("seccomp", e))?;
+        let program: seccompiler::BpfProgram = filter.try_into().map_err(|e| err("seccomp", e))?;
+        seccompiler::apply_filter_all_threads(&program).map_err(|e| err("seccomp", e))
+    }
+
+    fn restrict_syscalls() -> Result<(), CandidateError> {
+        // clone3 answers "not implemented", so that libc falls back to clone, whose flags we can see.
+        install(BTreeMap::from([(libc::SYS_clone3, vec![])]), libc::ENOSYS)?;
+        let pid = std::process::id() as u64;
+        let mut rules: BTreeMap<i64, Vec<SeccompRule>> = BTreeMap::new();
+        for nr in [
+            libc::SYS_socket,
+            libc::SYS_socketpair,
+            libc::SYS_connect,
+            libc::SYS_bind,
+            libc::SYS_listen,
+            libc::SYS_accept,
+            libc::SYS_accept4,
+            libc::SYS_execve,
+            libc::SYS_execveat,
+            libc::SYS_fork,
+            libc::SYS_vfork,
+            libc::SYS_ptrace,
+            libc::SYS_process_vm_readv,
+            libc::SYS_process_vm_writev,
+            libc::SYS_unshare,
+            libc::SYS_setns,
+            libc::SYS_mount,
+            libc::SYS_umount2,
+            libc::SYS_chroot,
+            libc::SYS_pivot_root,
+            libc::SYS_io_uring_setup,
+            libc::SYS_bpf,
+            libc::SYS_perf_event_open,
+            libc::SYS_userfaultfd,
+            libc::SYS_keyctl,
+            libc::SYS_add_key,
+            libc::SYS_request_key,
+            libc::SYS_personality,
+        ] {
+            rules.insert(nr, vec![]);
+        }
+        // clone without CLONE_THREAD makes a process; threads stay allowed.
+        let thread = libc::CLONE_THREAD as u64;
+        rules.insert(
+            libc::SYS_clone,
+            vec![SeccompRule::new(vec![cond(0, SeccompCmpOp::MaskedEq(thread), 0)?])
+                .map_err(|e| err("seccomp", e))?],
+        );
+        // Signals only to ourselves (abort() sends SIGABRT to its own thread).
+        for nr in [libc::SYS_kill, libc::SYS_tgkill] {
+            rules.insert(
+                nr,
+                vec![SeccompRule::new(vec![cond(0, SeccompCmpOp::Ne, pid)?])
+                    .map_err(|e| err("seccomp", e))?],
+            );
+        }
+        install(rules, libc::EPERM)
+    }
+}

@@ -1,0 +1,589 @@
+//! Static checks on a candidate's text before it reaches `rustc`: the candidate may only compute
+//! with numbers, arrays, slices, iterators and the state catalog. Everything is an allow-list, so a
+//! construct nobody thought of is rejected rather than let through.
+use crate::feedback::{Category, Located};
+use proc_macro2::Span;
+use quote::ToTokens;
+use std::collections::HashSet;
+use syn::punctuated::Punctuated;
+use syn::spanned::Spanned;
+use syn::visit::{self, Visit};
+
+/// Largest candidate accepted (bytes); LLM rewards are a few KiB.
+pub const MAX_SOURCE_BYTES: usize = 64 * 1024;
+/// Most terms a candidate may define.
+pub const MAX_TERMS: usize = 64;
+
+/// Macros a reward may call; their arguments are parsed and checked like any other code.
+const MACROS: &[&str] = &[
+    "vec", "matches", "assert", "assert_eq", "assert_ne", "debug_assert", "debug_assert_eq",
+    "debug_assert_ne", "panic", "unreachable",
+];
+/// Attributes a reward may carry (none of them changes linking or code generation).
+const ATTRIBUTES: &[&str] = &["doc", "allow", "warn", "inline", "cold", "must_use", "derive"];
+/// Traits a reward may derive.
+const DERIVES: &[&str] = &[
+    "Clone", "Copy", "Debug", "Default", "PartialEq", "PartialOrd", "Eq", "Ord", "Hash",
+];
+/// First segments a path may start with, besides the names the file itself defines or imports.
+const ROOTS: &[&str] = &[
+    "std", "core", "anybipe_state", "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8",
+    "u16", "u32", "u64", "u128", "usize", "bool", "char", "Self", "State", "Vec", "Option", "Result",
+    "String", "Box", "Iterator", "IntoIterator", "DoubleEndedIterator", "ExactSizeIterator",
+    "Default", "From", "Into", "Clone", "PartialEq", "PartialOrd", "Ord", "Some", "None", "Ok",
+    "Err",
+];
+/// Modules of `std`/`core` a reward may use: maths, numbers, arrays, slices, iterators.
+const STD_MODULES: &[&str] = &[
+    "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32", "u64", "u128",
+    "usize", "cmp", "iter", "ops", "array", "slice", "num", "convert", "option", "result", "vec",
+    "default", "clone", "primitive",
+];
+/// Functions of `std::mem` a reward may use (the rest can forget, zero or transmute).
+const MEM_FNS: &[&str] = &["swap", "replace", "take"];
+/// Attributes that change linking or symbol export, named apart in the message.
+const LINKING: &[&str] = &["no_mangle", "link", "link_name", "export_name", "link_section", "used"];
+
+/// A candidate that passed the checks.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Validated {
+    /// The reward terms (`pub fn`s), in file order.
+    pub terms: Vec<String>,
+}
+
+/// Why a candidate was rejected: its category and every problem found, in file order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rejected {
+    /// The most severe category among the problems.
+    pub category: Category,
+    /// The problems, located in the candidate's file.
+    pub problems: Vec<Located>,
+}
+
+impl Rejected {
+    /// The feedback text for the next prompt.
+    pub fn feedback(&self) -> String {
+        let mut text = format!(
+            "The candidate was rejected before compilation ({}):\n",
+            self.category.label()
+        );
+        for p in &self.problems {
+            text.push_str(&format!("  {p}\n"));
+        }
+        text
+    }
+}
+
+/// Checks a candidate's source; `reserved` says which term names belong to the monitor.
+pub fn validate(source: &str, reserved: &dyn Fn(&str) -> bool) -> Result<Validated, Rejected> {
+    if source.len() > MAX_SOURCE_BYTES {
+        return Err(Rejected {
+            category: Category::Forbidden,
+            problems: vec![Located {
+                line: 1,
+                column: 1,
+                message: format!(
+                    "the file has {} bytes; a reward may have at most {MAX_SOURCE_BYTES}",
+                    source.len()
+                ),
+            }],
+        });
+    }
+    let file = syn::parse_file(source).map_err(|e| Rejected {
+        category: Category::Syntax,
+        problems: vec![locate(e.span(), format!("syntax error: {e}"))],
+    })?;
+    let mut checker = Checker::new(&file);
+    checker.visit_file(&file);
+    let terms = checker.terms(&file, reserved);
+    let mut problems = checker.problems;
+    problems.sort_by_key(|(c, p)| (p.line, p.column, *c as u8));
+    if let Some(category) = problems.iter().map(|(c, _)| *c).min_by_key(|c| *c as u8) {
+        return Err(Rejected {
+            category,
+            problems: problems.into_iter().map(|(_, p)| p).collect(),
+        });
+    }
+    Ok(Validated { terms })
+}
+
+fn locate(span: Span, message: String) -> Located {
+    let start = span.start();
+    Located {
+        line: start.line.max(1),
+        column: start.column + 1,
+        message,
+    }
+}
+
+struct Checker {
+    problems: Vec<(Category, Located)>,
+    /// Names the file defines or imports: allowed as path roots.
+    local: HashSet<String>,
+}
+
+impl Checker {
+    fn new(file: &syn::File) -> Self {
+        let mut local = HashSet::new();
+        for item in &file.items {
+            let ident = match item {
+                syn::Item::Const(i) => Some(&i.ident),
+                syn::Item::Static(i) => Some(&i.ident),
+                syn::Item::Fn(i) => Some(&i.sig.ident),
+                syn::Item::Struct(i) => Some(&i.ident),
+                syn::Item::Enum(i) => Some(&i.ident),
+                syn::Item::Type(i) => Some(&i.ident),
+                syn::Item::Trait(i) => Some(&i.ident),
+                _ => None,
+            };
+            if let Some(ident) = ident {
+                local.insert(ident.to_string());
+            }
+        }
+        Self {
+            problems: Vec::new(),
+            local,
+        }
+    }
+
+    fn reject(&mut self, category: Category, span: Span, message: impl Into<String>) {
+        self.problems.push((category, locate(span, message.into())));
+    }
+
+    /// Checks one path given as its segments (`::` joined in messages).
+    fn check_segments(&mut self, span: Span, segs: &[String], leading_colon: bool) {
+        let shown = segs.join("::");
+        let Some(first) = segs.first() else { return };
+        if leading_colon || first == "crate" || first == "super" {
+            self.reject(
+                Category::Forbidden,
+                span,
+                format!("path `{shown}`: refer to this file's items by their plain name and to the standard library as `std::...`"),
+            );
+            return;
+        }
+        if segs.len() < 2 || first == "self" {
+            return;
+        }
+        if first == "std" || first == "core" {
+            let module = segs[1].as_str();
+            let allowed = STD_MODULES.contains(&module)
+                || (module == "mem" && segs.get(2).is_some_and(|f| MEM_FNS.contains(&f.as_str())));
+            if !allowed {
+                self.reject(
+                    Category::Forbidden,
+                    span,
+                    format!("path `{shown}` is not allowed: a reward may only use std's maths, numbers, arrays, slices and iterators (std::{{f32, f64, cmp, iter, ops, array, slice, num, ...}}), no files, network, processes, environment, threads or I/O"),
+                );
+            }
+            return;
+        }
+        if first == "anybipe_state" {
+            if segs[1] != "State" && segs[1] != "*" {
+                self.reject(
+                    Category::Forbidden,
+                    span,
+                    format!("path `{shown}`: only `anybipe_state::State` may be used"),
+                );
+            }
+            return;
+        }
+        if !ROOTS.contains(&first.as_str()) && !self.local.contains(first) {
+            self.reject(
+                Category::Forbidden,
+                span,
+                format!("path `{shown}` is not allowed: `{first}` is neither defined in this file nor an allowed name (std maths, State, Vec, Option, ...)"),
+            );
+        }
+    }
+
+    /// Flattens a `use` tree into paths, checks each and records the names it brings in.
+    fn check_use(&mut self, tree: &syn::UseTree, prefix: &mut Vec<String>, leading: bool) {
+        match tree {
+            syn::UseTree::Path(p) => {
+                prefix.push(p.ident.to_string());
+                self.check_use(&p.tree, prefix, leading);
+                prefix.pop();
+            }
+            syn::UseTree::Name(n) => {
+                let mut segs = prefix.clone();
+                let name = n.ident.to_string();
+                if name != "self" {
+                    segs.push(name.clone());
+                }
+                self.check_full_use(n.span(), &segs, leading);
+                self.local.insert(segs.last().cloned().unwrap_or(name));
+            }
+            syn::UseTree::Rename(r) => {
+                let mut segs = prefix.clone();
+                segs.push(r.ident.to_string());
+                self.check_full_use(r.span(), &segs, leading);
+                self.local.insert(r.rename.to_string());
+            }
+            syn::UseTree::Glob(g) => {
+                let mut segs = prefix.clone();
+                segs.push("*".into());
+                if prefix.len() < 2 && prefix.first().is_some_and(|f| f == "std" || f == "core") {
+                    self.reject(
+                        Category::Forbidden,
+                        g.span(),
+                        format!("glob import `{}` is not allowed: import the items you need", segs.join("::")),
+                    );
+                } else {
+                    self.check_full_use(g.span(), &segs, leading);
+                }
+            }
+            syn::UseTree::Group(g) => {
+                for t in &g.items {
+                    self.check_use(t, prefix, leading);
+                }
+            }
+        }
+    }
+
+    fn check_full_use(&mut self, span: Span, segs: &[String], leading: bool) {
+        if segs.len() == 1 && !leading {
+            if !ROOTS.contains(&segs[0].as_str()) {
+                self.reject(
+                    Category::Forbidden,
+                    span,
+                    format!("`use {}` is not allowed", segs[0]),
+                );
+            }
+            return;
+        }
+        self.check_segments(span, segs, leading);
+    }
+
+    /// Parses the arguments of an allowed macro and checks them like ordinary code.
+    fn check_macro_args(&mut self, mac: &syn::Macro, name: &str) {
+        use syn::parse::Parser;
+        let parsed = if name == "matches" {
+            (|input: syn::parse::ParseStream| {
+                let e: syn::Expr = input.parse()?;
+                let _: syn::Token![,] = input.parse()?;
+                let p = syn::Pat::parse_multi_with_leading_vert(input)?;
+                let mut exprs = vec![e];
+                if input.peek(syn::Token![if]) {
+                    let _: syn::Token![if] = input.parse()?;
+                    exprs.push(input.parse()?);
+                }
+                let _: Option<syn::Token![,]> = input.parse()?;
+                Ok((exprs, Some(p)))
+            })
+            .parse2(mac.tokens.clone())
+        } else if name == "vec" {
+            (|input: syn::parse::ParseStream| {
+                if input.is_empty() {
+                    return Ok((Vec::new(), None));
+                }
+                let first: syn::Expr = input.parse()?;
+                if input.peek(syn::Token![;]) {
+                    let _: syn::Token![;] = input.parse()?;
+                    let n: syn::Expr = input.parse()?;
+                    return Ok((vec![first, n], None));
+                }
+                let mut exprs = vec![first];
+                while !input.is_empty() {
+                    let _: syn::Token![,] = input.parse()?;
+                    if input.is_empty() {
+                        break;
+                    }
+                    exprs.push(input.parse()?);
+                }
+                Ok((exprs, None))
+            })
+            .parse2(mac.tokens.clone())
+        } else {
+            Punctuated::<syn::Expr, syn::Token![,]>::parse_terminated
+                .parse2(mac.tokens.clone())
+                .map(|p| (p.into_iter().collect(), None))
+        };
+        match parsed {
+            Ok((exprs, pat)) => {
+                for e in &exprs {
+                    self.visit_expr(e);
+                }
+                if let Some(p) = &pat {
+                    self.visit_pat(p);
+                }
+            }
+            Err(e) => self.reject(
+                Category::Forbidden,
+                mac.span(),
+                format!("the arguments of `{name}!` could not be checked: {e}"),
+            ),
+        }
+    }
+
+    /// The top-level `pub fn`s are the terms: checks their signatures and names.
+    fn terms(&mut self, file: &syn::File, reserved: &dyn Fn(&str) -> bool) -> Vec<String> {
+        let mut terms: Vec<String> = Vec::new();
+        let mut first_fn_span = None;
+        for item in &file.items {
+            let syn::Item::Fn(f) = item else { continue };
+            if !matches!(f.vis, syn::Visibility::Public(_)) {
+                continue;
+            }
+            let name = f.sig.ident.to_string();
+            first_fn_span.get_or_insert(f.sig.ident.span());
+            if let Some(why) = signature_problem(&f.sig) {
+                let found = f.sig.to_token_stream().to_string();
+                self.reject(
+                    Category::Signature,
+                    f.sig.ident.span(),
+                    format!("term `{name}` must be `pub fn {name}(s: &State) -> f32` ({why}); found `pub {found}`"),
+                );
+            }
+            if reserved(&name) {
+                self.reject(
+                    Category::Form,
+                    f.sig.ident.span(),
+                    format!("term `{name}` takes the name of a monitor term, which no candidate may define; rename it"),
+                );
+            }
+            if terms.contains(&name) {
+                self.reject(
+                    Category::Form,
+                    f.sig.ident.span(),
+                    format!("term `{name}` is defined twice"),
+                );
+            }
+            terms.push(name);
+        }
+        let span = first_fn_span.unwrap_or_else(Span::call_site);
+        match terms.len() {
+            0 => self.reject(
+                Category::Form,
+                span,
+                "no reward term: write one `pub fn <term>(s: &State) -> f32` per term, its scale inside",
+            ),
+            1 => self.reject(
+                Category::Form,
+                span,
+                format!("a single function `{}` sums the whole reward: write one `pub fn` per term, each with its scale inside, so every term can be measured and tuned", terms[0]),
+            ),
+            n if n > MAX_TERMS => self.reject(
+                Category::Form,
+                span,
+                format!("{n} terms; a reward may have at most {MAX_TERMS}"),
+            ),
+            _ => {}
+        }
+        terms
+    }
+}
+
+/// Why a term's signature is not `fn name(s: &State) -> f32`, if it is not.
+fn signature_problem(sig: &syn::Signature) -> Option<&'static str> {
+    if sig.constness.is_some() || sig.asyncness.is_some() {
+        return Some("no const or async");
+    }
+    if !sig.generics.params.is_empty() || sig.generics.where_clause.is_some() {
+        return Some("no generics");
+    }
+    if sig.variadic.is_some() || sig.inputs.len() != 1 {
+        return Some("exactly one argument");
+    }
+    let Some(syn::FnArg::Typed(arg)) = sig.inputs.first() else {
+        return Some("a plain argument, not self");
+    };
+    let is_state = match &*arg.ty {
+        syn::Type::Reference(r) if r.mutability.is_none() && r.lifetime.is_none() => {
+            matches!(&*r.elem, syn::Type::Path(p) if p.qself.is_none()
+                && p.path.segments.last().is_some_and(|s| s.ident == "State" && s.arguments.is_empty()))
+        }
+        _ => false,
+    };
+    if !is_state {
+        return Some("the argument is `&State`");
+    }
+    let returns_f32 = matches!(&sig.output, syn::ReturnType::Type(_, t)
+        if matches!(&**t, syn::Type::Path(p) if p.qself.is_none() && p.path.is_ident("f32")));
+    if !returns_f32 {
+        return Some("it returns `f32`");
+    }
+    None
+}
+
+fn path_segments(path: &syn::Path) -> Vec<String> {
+    path.segments.iter().map(|s| s.ident.to_string()).collect()
+}
+
+impl<'ast> Visit<'ast> for Checker {
+    fn visit_attribute(&mut self, attr: &'ast syn::Attribute) {
+        let name = attr
+            .path()
+            .get_ident()
+            .map(|i| i.to_string())
+            .unwrap_or_else(|| attr.path().to_token_stream().to_string().replace(' ', ""));
+        if matches!(attr.style, syn::AttrStyle::Inner(_)) && name != "doc" {
+            self.reject(
+                Category::Forbidden,
+                attr.span(),
+                format!("inner attribute `#![{name}]` is not allowed"),
+            );
+            return;
+        }
+        let unsafe_wrapped = name == "unsafe";
+        if LINKING.contains(&name.as_str()) || unsafe_wrapped {
+            self.reject(
+                Category::Forbidden,
+                attr.span(),
+                format!("attribute `#[{}]` changes linking and is not allowed", attr.meta.to_token_stream()),
+            );
+            return;
+        }
+        if !ATTRIBUTES.contains(&name.as_str()) {
+            self.reject(
+                Category::Forbidden,
+                attr.span(),
+                format!("attribute `#[{name}]` is not allowed (allowed: {})", ATTRIBUTES.join(", ")),
+            );
+            return;
+        }
+        if name == "derive" {
+            let parsed = attr.parse_args_with(Punctuated::<syn::Path, syn::Token![,]>::parse_terminated);
+            let ok = parsed.is_ok_and(|paths| {
+                paths
+                    .iter()
+                    .all(|p| p.get_ident().is_some_and(|i| DERIVES.contains(&i.to_string().as_str())))
+            });
+            if !ok {
+                self.reject(
+                    Category::Forbidden,
+                    attr.span(),
+                    format!("only the standard derives are allowed ({})", DERIVES.join(", ")),
+                );
+            }
+        }
+    }
+
+    fn visit_item(&mut self, item: &'ast syn::Item) {
+        let forbidden = match item {
+            syn::Item::ExternCrate(_) => Some("`extern crate` is not allowed: a reward links nothing but the state catalog"),
+            syn::Item::ForeignMod(_) => Some("`extern` blocks are not allowed"),
+            syn::Item::Mod(_) => Some("modules are not allowed: keep the reward in this one file"),
+            syn::Item::Union(_) => Some("unions are not allowed"),
+            syn::Item::Macro(m) if m.mac.path.is_ident("macro_rules") => {
+                Some("`macro_rules!` is not allowed: write a function")
+            }
+            syn::Item::Verbatim(_) => Some("this item is not allowed"),
+            _ => None,
+        };
+        if let Some(message) = forbidden {
+            self.reject(Category::Forbidden, item.span(), message);
+            // Attributes on a rejected item are still reported.
+            for attr in item_attrs(item) {
+                self.visit_attribute(attr);
+            }
+            return;
+        }
+        if let syn::Item::Use(u) = item {
+            for attr in &u.attrs {
+                self.visit_attribute(attr);
+            }
+            self.check_use(&u.tree, &mut Vec::new(), u.leading_colon.is_some());
+            return;
+        }
+        visit::visit_item(self, item);
+    }
+
+    fn visit_item_static(&mut self, s: &'ast syn::ItemStatic) {
+        if matches!(s.mutability, syn::StaticMutability::Mut(_)) {
+            self.reject(
+                Category::Forbidden,
+                s.span(),
+                "`static mut` is not allowed: a reward term must not keep state between calls",
+            );
+        }
+        visit::visit_item_static(self, s);
+    }
+
+    fn visit_item_impl(&mut self, i: &'ast syn::ItemImpl) {
+        if let Some(u) = i.unsafety {
+            self.reject(Category::Forbidden, u.span(), "`unsafe impl` is not allowed");
+        }
+        visit::visit_item_impl(self, i);
+    }
+
+    fn visit_item_trait(&mut self, t: &'ast syn::ItemTrait) {
+        if let Some(u) = t.unsafety {
+            self.reject(Category::Forbidden, u.span(), "`unsafe trait` is not allowed");
+        }
+        visit::visit_item_trait(self, t);
+    }
+
+    fn visit_signature(&mut self, sig: &'ast syn::Signature) {
+        if let Some(u) = sig.unsafety {
+            self.reject(Category::Forbidden, u.span(), "`unsafe fn` is not allowed");
+        }
+        visit::visit_signature(self, sig);
+    }
+
+    fn visit_abi(&mut self, abi: &'ast syn::Abi) {
+        self.reject(
+            Category::Forbidden,
+            abi.span(),
+            "`extern` ABIs are not allowed: terms are plain Rust functions",
+        );
+    }
+
+    fn visit_expr_unsafe(&mut self, e: &'ast syn::ExprUnsafe) {
+        self.reject(
+            Category::Forbidden,
+            e.unsafe_token.span(),
+            "`unsafe` is not allowed",
+        );
+        visit::visit_expr_unsafe(self, e);
+    }
+
+    fn visit_macro(&mut self, mac: &'ast syn::Macro) {
+        let segs = path_segments(&mac.path);
+        let name = segs.last().cloned().unwrap_or_default();
+        let prefix_ok = segs.len() == 1
+            || (segs.len() == 2 && (segs[0] == "std" || segs[0] == "core") && mac.path.leading_colon.is_none());
+        if !prefix_ok || !MACROS.contains(&name.as_str()) {
+            self.reject(
+                Category::Forbidden,
+                mac.path.span(),
+                format!("macro `{}!` is not allowed (allowed: {})", segs.join("::"), MACROS.join(", ")),
+            );
+            return;
+        }
+        self.check_macro_args(mac, &name);
+    }
+
+    fn visit_path(&mut self, path: &'ast syn::Path) {
+        let segs = path_segments(path);
+        self.check_segments(path.span(), &segs, path.leading_colon.is_some());
+        visit::visit_path(self, path);
+    }
+
+    fn visit_generics(&mut self, g: &'ast syn::Generics) {
+        for p in g.type_params() {
+            self.local.insert(p.ident.to_string());
+        }
+        visit::visit_generics(self, g);
+    }
+
+    fn visit_qself(&mut self, q: &'ast syn::QSelf) {
+        self.reject(
+            Category::Forbidden,
+            q.lt_token.span(),
+            "qualified paths (`<T as Trait>::...`) are not allowed",
+        );
+        visit::visit_qself(self, q);
+    }
+}
+
+fn item_attrs(item: &syn::Item) -> &[syn::Attribute] {
+    match item {
+        syn::Item::ExternCrate(i) => &i.attrs,
+        syn::Item::ForeignMod(i) => &i.attrs,
+        syn::Item::Mod(i) => &i.attrs,
+        syn::Item::Union(i) => &i.attrs,
+        syn::Item::Macro(i) => &i.attrs,
+        _ => &[],
+    }
+}
