@@ -1,0 +1,14 @@
+// expect: forbidden
+// why: Debug printing from inside the reward.
+// expect-text: macro `println!` is not allowed
+use anybipe_state::State;
+
+pub fn speed(s: &State) -> f32 {
+    println!("vx = {}", s.base_lin_vel[0]);
+    s.base_lin_vel[0]
+}
+
+/// Stay upright.
+pub fn upright(s: &State) -> f32 {
+    -1.0 * (s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2))
+}

@@ -1,0 +1,17 @@
+// expect: form
+// why: The same term twice.
+// expect-text: term `speed` is defined twice
+use anybipe_state::State;
+
+pub fn speed(s: &State) -> f32 {
+    s.base_lin_vel[0]
+}
+
+pub fn speed(s: &State) -> f32 {
+    2.0 * s.base_lin_vel[0]
+}
+
+/// Stay upright.
+pub fn upright(s: &State) -> f32 {
+    -1.0 * (s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2))
+}
