@@ -33,7 +33,10 @@ fn main() {
         .output()
         .ok()
         .and_then(|o| String::from_utf8(o.stdout).ok())
-        .and_then(|v| v.lines().find_map(|l| l.strip_prefix("commit-hash: ").map(str::to_string)))
+        .and_then(|v| {
+            v.lines()
+                .find_map(|l| l.strip_prefix("commit-hash: ").map(str::to_string))
+        })
         .unwrap_or_default();
     println!("cargo::rustc-env=ANYBIPE_RUSTC_COMMIT={version}");
 }

@@ -1,4 +1,5 @@
 //! The `anybipe` command line.
+mod reward;
 mod simulate;
 mod train;
 
@@ -22,12 +23,22 @@ enum Command {
     /// Train a policy with PPO (rsl_rl defaults) on a task and reward; writes checkpoints,
     /// TensorBoard logs and an ONNX policy to --out.
     Train(train::TrainArgs),
+    /// Reward candidates: check a batch end to end (validate, compile, sandboxed smoke check),
+    /// or print the reward form.
+    #[command(subcommand)]
+    Reward(reward::RewardCommand),
     /// Print the state catalog's variable reference table (Markdown): what a reward may read.
     Catalog,
     /// Load a task file and its robot, build the environment and print its resolved layout.
     Check {
         /// Task file (TOML).
         task: PathBuf,
+    },
+    /// Internal: the sandboxed smoke-check worker started by `reward check` (job file in, result file out).
+    #[command(hide = true)]
+    Worker {
+        /// The job file.
+        job: PathBuf,
     },
 }
 
@@ -51,5 +62,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Check { task } => simulate::check(&task),
+        Command::Reward(cmd) => reward::run(cmd),
+        Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),
     }
 }

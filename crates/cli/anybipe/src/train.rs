@@ -1,10 +1,14 @@
 //! `anybipe train`: PPO on a task with a reward, optionally pulled by a reference policy.
+use anybipe_candidates::loaded::LoadedReward;
+use anybipe_candidates::sandbox::{self, Policy};
+use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
+use anybipe_candidates::{Prepared, prepare};
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
 use anybipe_train::reference::from_spec;
 use anybipe_train::{TrainOptions, Trainer};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Arguments of `anybipe train`.
@@ -13,7 +17,9 @@ pub struct TrainArgs {
     /// Task file (TOML); its [train] section holds the PPO hyperparameters (rsl_rl defaults).
     #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
     task: PathBuf,
-    /// Reward: `reference` for the robot's human-engineered reward (rewards/<robot>.rs).
+    /// Reward: `reference` for the robot's human-engineered reward (rewards/<robot>.rs), or a
+    /// reward source file (*.rs, see `anybipe reward form`): it is validated, compiled into
+    /// <out>/reward/, and loaded only after this process has entered the sandbox (writable: --out).
     #[arg(long, default_value = "reference")]
     reward: String,
     /// Reference policy for the teacher term: onnx:<file>, checkpoint:<file>, sine or pd.
@@ -34,18 +40,104 @@ pub struct TrainArgs {
     /// Threads (overrides env.threads; 0: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
+    #[arg(long)]
+    cpu_limit: Option<u64>,
+    /// Address space (GiB) the sandboxed run may use with a compiled reward.
+    #[arg(long, default_value_t = 64)]
+    memory_limit_gib: u64,
 }
 
-fn reward_for(spec: &str, robot: &str) -> Result<Arc<dyn RewardFn>> {
-    match spec {
+fn reward_for(args: &TrainArgs, task: &TaskConfig, robot: &str) -> Result<Arc<dyn RewardFn>> {
+    match args.reward.as_str() {
         "reference" => match anybipe_rewards::reference::for_robot(robot) {
             Some(r) => Ok(Arc::new(r)),
-            None => bail!("robot `{robot}` has no built-in reference reward (shipped: pointfoot)"),
+            None => bail!(
+                "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give a reward file with --reward <file.rs>"
+            ),
         },
-        other => bail!(
-            "--reward {other}: compiled reward candidates arrive with the reward-candidate issue; use --reward reference"
-        ),
+        path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task),
+        other => bail!("--reward {other}: give `reference` or a reward source file (*.rs)"),
     }
+}
+
+/// Validates and compiles a reward file into <out>/reward/, enters the sandbox, loads the library
+/// and smoke-checks it. Must run before any thread exists (the sandbox refuses otherwise).
+fn candidate_reward(src: &Path, args: &TrainArgs, task: &TaskConfig) -> Result<Arc<dyn RewardFn>> {
+    let source = std::fs::read_to_string(src)
+        .with_context(|| format!("reading --reward {}", src.display()))?;
+    if !args.resume
+        && let Some(existing) = anybipe_train::checkpoint::Checkpoint::latest(&args.out)
+    {
+        bail!(
+            "{} already holds a run ({}); resume it with --resume or choose another --out",
+            args.out.display(),
+            existing.display()
+        );
+    }
+    let dir = args.out.join("reward");
+    let kept = dir.join(anybipe_candidates::diagnostics::CANDIDATE_FILE);
+    if args.resume
+        && let Ok(old) = std::fs::read_to_string(&kept)
+        && old != source
+    {
+        bail!(
+            "--reward {}: this run was trained with another reward ({}); resume with that file or start a new --out",
+            src.display(),
+            kept.display()
+        );
+    }
+    let library = match prepare(&source, &dir)? {
+        Prepared::Ready { library, terms } => {
+            println!(
+                "reward {}: {} terms compiled ({})",
+                src.display(),
+                terms.len(),
+                terms.join(", ")
+            );
+            library
+        }
+        Prepared::Rejected { category, feedback } => {
+            bail!(
+                "--reward {}: rejected ({}):\n{feedback}",
+                src.display(),
+                category.label()
+            )
+        }
+    };
+    let out = std::path::absolute(&args.out)
+        .with_context(|| format!("resolving {}", args.out.display()))?;
+    let proof = sandbox::enter(&Policy {
+        writable: vec![out],
+        cpu_seconds: args.cpu_limit.unwrap_or(u64::MAX),
+        address_space: args.memory_limit_gib.saturating_mul(1 << 30),
+        max_file_size: u64::MAX,
+        require_single_thread: true,
+    })?;
+    println!(
+        "sandbox entered (landlock {}; writable: {})",
+        proof.landlock,
+        args.out.display()
+    );
+    let reward: Arc<dyn RewardFn> = Arc::new(LoadedReward::open(&library, &proof)?);
+    let mut smoke_task = task.clone();
+    smoke_task.env.num_envs = 8;
+    smoke_task.env.threads = 1;
+    let robot = anybipe_sim::RobotConfig::load(&task.robot_path())?;
+    let mut env = LocomotionEnv::new(smoke_task, robot)?;
+    let report = smoke_check(reward.clone(), &mut env, SmokeSettings::default());
+    if !report.category.is_runnable() {
+        bail!(
+            "--reward {}: the smoke check failed ({}):\n{}",
+            src.display(),
+            report.category.label(),
+            report.feedback()
+        );
+    }
+    for w in &report.warnings {
+        println!("warning ({}): {}", w.kind, w.message);
+    }
+    Ok(reward)
 }
 
 /// Runs `anybipe train`.
@@ -58,7 +150,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(t) = args.threads {
         task.env.threads = t;
     }
-    let reward = reward_for(&args.reward, &robot.name)?;
+    let reward = reward_for(&args, &task, &robot.name)?;
     let env = LocomotionEnv::new(task, robot)
         .with_context(|| format!("building the environment of {}", path.display()))?;
     let spec = args.reference.clone();

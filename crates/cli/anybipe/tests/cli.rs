@@ -150,3 +150,134 @@ fn train_writes_a_run_and_refuses_to_overwrite_it() {
         "{t}"
     );
 }
+
+const CORPUS: &str = "crates/module1_reward_design/candidates/tests/corpus";
+
+#[test]
+fn reward_check_reports_each_candidate_and_the_compile_time() {
+    let out = tmp("cli_reward_check");
+    let files = [
+        "runnable_clean",
+        "forbidden_read_file",
+        "compile_unknown_field",
+    ]
+    .map(|f| format!("{CORPUS}/{f}.rs"));
+    let mut args = vec!["reward", "check", "--out", out.as_str(), "--parallel", "2"];
+    args.extend(files.iter().map(String::as_str));
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let line = |name: &str| {
+        t.lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or("")
+            .to_string()
+    };
+    assert!(line("runnable_clean").contains("runnable"), "{t}");
+    assert!(
+        line("forbidden_read_file").contains("forbidden")
+            && line("forbidden_read_file").contains("std::fs"),
+        "{t}"
+    );
+    assert!(
+        line("compile_unknown_field").contains("compile")
+            && line("compile_unknown_field").contains("E0609"),
+        "{t}"
+    );
+    assert!(t.contains("3 candidates: 1 runnable; compiled 2 in"), "{t}");
+    let feedback =
+        std::fs::read_to_string(Path::new(&out).join("compile_unknown_field/feedback.txt"))
+            .unwrap();
+    assert!(feedback.contains("base_lin_vel"), "{feedback}");
+}
+
+#[test]
+fn train_with_a_reward_file_compiles_it_and_trains_sandboxed() {
+    let out = tmp("cli_train_candidate");
+    let clean = format!("{CORPUS}/runnable_clean.rs");
+    let args = [
+        "train",
+        "--reward",
+        clean.as_str(),
+        "--iterations",
+        "2",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--out",
+        out.as_str(),
+    ];
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("4 terms compiled") && t.contains("sandbox entered (landlock fully enforced"),
+        "{t}"
+    );
+    assert!(
+        Path::new(&out).join("policy.onnx").exists()
+            && Path::new(&out).join("reward/libreward.so").exists()
+    );
+    // Resuming with another reward is refused and names the kept source.
+    let other = format!("{CORPUS}/runnable_constant_term.rs");
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        other.as_str(),
+        "--iterations",
+        "3",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--out",
+        out.as_str(),
+        "--resume",
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("trained with another reward"),
+        "{}",
+        text(&o)
+    );
+    // A rejected candidate stops before training, with its located feedback.
+    let bad = format!("{CORPUS}/forbidden_spawn_process.rs");
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        bad.as_str(),
+        "--iterations",
+        "1",
+        "--envs",
+        "2",
+        "--out",
+        tmp("cli_train_bad").as_str(),
+    ]);
+    let t = text(&o);
+    assert!(
+        !o.status.success()
+            && t.contains("rejected (forbidden)")
+            && t.contains("line 7, column 13"),
+        "{t}"
+    );
+    // A candidate that fails the smoke check does too.
+    let nan = format!("{CORPUS}/nonfinite_sqrt_negative.rs");
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        nan.as_str(),
+        "--iterations",
+        "1",
+        "--envs",
+        "2",
+        "--out",
+        tmp("cli_train_nan").as_str(),
+    ]);
+    let t = text(&o);
+    assert!(
+        !o.status.success()
+            && t.contains("smoke check failed (non_finite)")
+            && t.contains("term `height` returned NaN"),
+        "{t}"
+    );
+}

@@ -94,7 +94,10 @@ mod tests {
 
     #[test]
     fn offsets_cover_every_catalog_field_in_order() {
-        let catalog: Vec<String> = crate::catalog_fields().into_iter().map(|f| f.name).collect();
+        let catalog: Vec<String> = crate::catalog_fields()
+            .into_iter()
+            .map(|f| f.name)
+            .collect();
         let offsets: Vec<String> = field_offsets().iter().map(|(n, _)| n.to_string()).collect();
         assert_eq!(offsets, catalog);
     }

@@ -20,7 +20,10 @@ const RUSTC_MEMORY: u64 = 4 << 30;
 /// binary was built with (a test checks the list against the crate's folder).
 pub const STATE_SOURCES: &[(&str, &str)] = &[
     ("lib.rs", include_str!("../../../core/state/src/lib.rs")),
-    ("layout.rs", include_str!("../../../core/state/src/layout.rs")),
+    (
+        "layout.rs",
+        include_str!("../../../core/state/src/layout.rs"),
+    ),
     ("state.rs", include_str!("../../../core/state/src/state.rs")),
     ("table.rs", include_str!("../../../core/state/src/table.rs")),
 ];
@@ -63,7 +66,11 @@ impl Toolchain {
         }
         let sysroot = run(&["--print", "sysroot"])?;
         let real = Path::new(sysroot.trim()).join("bin/rustc");
-        let rustc = if real.is_file() { real } else { PathBuf::from(proxy) };
+        let rustc = if real.is_file() {
+            real
+        } else {
+            PathBuf::from(proxy)
+        };
         Ok(Self { rustc, commit })
     }
 }
@@ -81,11 +88,18 @@ impl StateLib {
     /// Compiles the embedded state crate into `dir` unless a build for this compiler and layout is there.
     pub fn prepare(tc: &Toolchain, dir: &Path) -> Result<Self, CandidateError> {
         let io = |e: std::io::Error| CandidateError::io(dir, e);
-        let stamp = format!("{} {:016x}\n", tc.commit, anybipe_state::layout_fingerprint());
+        let stamp = format!(
+            "{} {:016x}\n",
+            tc.commit,
+            anybipe_state::layout_fingerprint()
+        );
         let rlib = dir.join("libanybipe_state.rlib");
         let stamp_path = dir.join("stamp");
         if rlib.is_file() && std::fs::read_to_string(&stamp_path).is_ok_and(|s| s == stamp) {
-            return Ok(Self { dir: dir.to_path_buf(), rlib });
+            return Ok(Self {
+                dir: dir.to_path_buf(),
+                rlib,
+            });
         }
         let src = dir.join("src");
         std::fs::create_dir_all(&src).map_err(io)?;
@@ -93,7 +107,14 @@ impl StateLib {
             std::fs::write(src.join(name), text).map_err(io)?;
         }
         let out = Command::new(&tc.rustc)
-            .args(["--edition", "2024", "--crate-type", "rlib", "--crate-name", "anybipe_state"])
+            .args([
+                "--edition",
+                "2024",
+                "--crate-type",
+                "rlib",
+                "--crate-name",
+                "anybipe_state",
+            ])
             .args(["-C", "opt-level=2", "--cap-lints", "allow", "-o"])
             .arg(&rlib)
             .arg(src.join("lib.rs"))
@@ -107,7 +128,10 @@ impl StateLib {
             )));
         }
         std::fs::write(&stamp_path, stamp).map_err(io)?;
-        Ok(Self { dir: dir.to_path_buf(), rlib })
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            rlib,
+        })
     }
 }
 
@@ -225,8 +249,22 @@ pub fn compile(
     cmd.current_dir(dir)
         .env_clear()
         .env("PATH", std::env::var_os("PATH").unwrap_or_default())
-        .args(["--edition", "2021", "--crate-type", "cdylib", "--crate-name", "reward"])
-        .args(["-C", "opt-level=2", "-C", "overflow-checks=on", "-C", "panic=unwind"])
+        .args([
+            "--edition",
+            "2021",
+            "--crate-type",
+            "cdylib",
+            "--crate-name",
+            "reward",
+        ])
+        .args([
+            "-C",
+            "opt-level=2",
+            "-C",
+            "overflow-checks=on",
+            "-C",
+            "panic=unwind",
+        ])
         .args(["-C", "debuginfo=0", "--error-format=json"])
         .arg("--extern")
         .arg(format!("anybipe_state={}", state.rlib.display()))
@@ -262,4 +300,29 @@ pub fn compile(
         summary,
         seconds,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_state_source_file_is_embedded() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../core/state/src");
+        let mut files: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        files.sort();
+        let mut embedded: Vec<String> = STATE_SOURCES.iter().map(|(n, _)| n.to_string()).collect();
+        embedded.sort();
+        assert_eq!(files, embedded, "add new files of anybipe-state to STATE_SOURCES");
+    }
+
+    #[test]
+    fn wrapper_lists_terms_in_order() {
+        let w = wrapper_source(&["a".into(), "b_c".into()]);
+        assert!(w.contains("const NAMES: &[u8] = b\"a\\nb_c\";"));
+        assert!(w.contains("[fn(&State) -> f32; 2] = [candidate::a, candidate::b_c]"));
+    }
 }

@@ -89,12 +89,20 @@ fn is_boilerplate(message: &str) -> bool {
 }
 
 fn block(d: &Diagnostic) -> String {
-    let code = d.code.as_ref().map(|c| format!("[{}]", c.code)).unwrap_or_default();
+    let code = d
+        .code
+        .as_ref()
+        .map(|c| format!("[{}]", c.code))
+        .unwrap_or_default();
     let primary = d
         .spans
         .iter()
         .find(|s| s.is_primary && s.file_name.ends_with(CANDIDATE_FILE))
-        .or_else(|| d.spans.iter().find(|s| s.file_name.ends_with(CANDIDATE_FILE)));
+        .or_else(|| {
+            d.spans
+                .iter()
+                .find(|s| s.file_name.ends_with(CANDIDATE_FILE))
+        });
     let mut out = match primary {
         Some(s) => format!(
             "{}{code} at line {}, column {}: {}\n",
@@ -108,7 +116,11 @@ fn block(d: &Diagnostic) -> String {
     };
     if let Some(s) = primary {
         if let Some(line) = s.text.first() {
-            out.push_str(&format!("  {:>4} | {}\n", s.line_start, line.text.trim_end()));
+            out.push_str(&format!(
+                "  {:>4} | {}\n",
+                s.line_start,
+                line.text.trim_end()
+            ));
         }
         if let Some(label) = s.label.as_deref().filter(|l| !l.is_empty()) {
             out.push_str(&format!("       = {label}\n"));
@@ -128,7 +140,12 @@ fn block(d: &Diagnostic) -> String {
         if fixes.is_empty() {
             out.push_str(&format!("  {}: {}\n", child.level, child.message));
         } else {
-            out.push_str(&format!("  {}: {}: {}\n", child.level, child.message, fixes.join(", ")));
+            out.push_str(&format!(
+                "  {}: {}: {}\n",
+                child.level,
+                child.message,
+                fixes.join(", ")
+            ));
         }
     }
     out
@@ -148,7 +165,11 @@ mod tests {
         );
         let s = summarise(stderr);
         assert_eq!((s.errors, s.warnings), (1, 0));
-        assert!(s.text.contains("error[E0609] at line 7, column 7"), "{}", s.text);
+        assert!(
+            s.text.contains("error[E0609] at line 7, column 7"),
+            "{}",
+            s.text
+        );
         assert!(s.text.contains("`base_lin_vel` (line 7)"), "{}", s.text);
         assert!(!s.text.contains("aborting"), "{}", s.text);
     }

@@ -28,14 +28,14 @@ pub fn on_spawn(cmd: &mut Command, cpu_seconds: u64, address_space: u64) {
     unsafe {
         cmd.pre_exec(move || {
             set_limit(libc::RLIMIT_CORE, 0, 0)?;
-            set_limit(libc::RLIMIT_CPU, cpu_seconds, cpu_seconds + 1)?;
+            set_limit(libc::RLIMIT_CPU, cpu_seconds, cpu_seconds.saturating_add(1))?;
             set_limit(libc::RLIMIT_AS, address_space, address_space)?;
             Ok(())
         });
     }
 }
 
-/// setrlimit for the calling process.
+/// setrlimit for the calling process (`u64::MAX`: unlimited).
 pub fn set_limit(resource: libc::__rlimit_resource_t, soft: u64, hard: u64) -> std::io::Result<()> {
     let lim = libc::rlimit {
         rlim_cur: soft as libc::rlim_t,

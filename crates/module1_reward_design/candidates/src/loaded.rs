@@ -48,17 +48,22 @@ impl LoadedReward {
                 .get(b"anybipe_reward_abi")
                 .map_err(|e| fail(format!("not a reward library: {e}")))?;
             if abi() != ABI_VERSION {
-                return Err(fail(format!("ABI version {} (expected {ABI_VERSION})", abi())));
+                return Err(fail(format!(
+                    "ABI version {} (expected {ABI_VERSION})",
+                    abi()
+                )));
             }
-            let layout: libloading::Symbol<extern "C" fn() -> u64> =
-                lib.get(b"anybipe_reward_layout").map_err(|e| fail(e.to_string()))?;
+            let layout: libloading::Symbol<extern "C" fn() -> u64> = lib
+                .get(b"anybipe_reward_layout")
+                .map_err(|e| fail(e.to_string()))?;
             if layout() != anybipe_state::layout_fingerprint() {
                 return Err(fail(
                     "its State layout differs from this binary's (compiled by another compiler or state crate)".into(),
                 ));
             }
-            let names: libloading::Symbol<unsafe extern "C" fn(*mut usize) -> *const u8> =
-                lib.get(b"anybipe_reward_names").map_err(|e| fail(e.to_string()))?;
+            let names: libloading::Symbol<unsafe extern "C" fn(*mut usize) -> *const u8> = lib
+                .get(b"anybipe_reward_names")
+                .map_err(|e| fail(e.to_string()))?;
             let mut len = 0usize;
             let ptr = names(&mut len);
             let bytes = std::slice::from_raw_parts(ptr, len);
@@ -66,8 +71,9 @@ impl LoadedReward {
                 .split('\n')
                 .map(str::to_string)
                 .collect();
-            let init: libloading::Symbol<extern "C" fn()> =
-                lib.get(b"anybipe_reward_init").map_err(|e| fail(e.to_string()))?;
+            let init: libloading::Symbol<extern "C" fn()> = lib
+                .get(b"anybipe_reward_init")
+                .map_err(|e| fail(e.to_string()))?;
             init();
             let evaluate: EvaluateFn = *lib
                 .get::<EvaluateFn>(b"anybipe_reward_evaluate")

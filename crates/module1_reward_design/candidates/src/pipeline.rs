@@ -98,14 +98,24 @@ pub struct BatchReport {
 pub fn sanitise(name: &str) -> String {
     let s: String = name
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .take(64)
         .collect();
     if s.is_empty() { "candidate".into() } else { s }
 }
 
 /// Runs `f` on every item with `parallel` threads; results in input order.
-fn parallel_map<T: Sync, R: Send>(items: &[T], parallel: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+fn parallel_map<T: Sync, R: Send>(
+    items: &[T],
+    parallel: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
@@ -130,7 +140,10 @@ fn parallel_map<T: Sync, R: Send>(items: &[T], parallel: usize, f: impl Fn(&T) -
 
 /// Checks a batch of candidates. Errors only for the operator's problems (no compiler, no sandbox,
 /// unwritable folder); each candidate's own faults land in its report.
-pub fn check_batch(inputs: &[CandidateInput], opts: &BatchOptions) -> Result<BatchReport, CandidateError> {
+pub fn check_batch(
+    inputs: &[CandidateInput],
+    opts: &BatchOptions,
+) -> Result<BatchReport, CandidateError> {
     std::fs::create_dir_all(&opts.out).map_err(|e| CandidateError::io(&opts.out, e))?;
     let task = std::path::absolute(&opts.task).map_err(|e| CandidateError::io(&opts.task, e))?;
     let mut names: Vec<String> = Vec::new();
@@ -174,12 +187,20 @@ pub fn check_batch(inputs: &[CandidateInput], opts: &BatchOptions) -> Result<Bat
     }
 
     let start = Instant::now();
-    let valid: Vec<usize> = (0..reports.len()).filter(|&i| reports[i].category.is_runnable()).collect();
+    let valid: Vec<usize> = (0..reports.len())
+        .filter(|&i| reports[i].category.is_runnable())
+        .collect();
     if !valid.is_empty() {
         let tc = Toolchain::find()?;
         let state = StateLib::prepare(&tc, &opts.out.join("state-lib"))?;
         let outcomes = parallel_map(&valid, opts.parallel, |&i| {
-            compile::compile(&tc, &state, &reports[i].dir, &inputs[i].source, &reports[i].terms)
+            compile::compile(
+                &tc,
+                &state,
+                &reports[i].dir,
+                &inputs[i].source,
+                &reports[i].terms,
+            )
         });
         for (&i, outcome) in valid.iter().zip(outcomes) {
             let outcome = outcome?;
@@ -198,7 +219,9 @@ pub fn check_batch(inputs: &[CandidateInput], opts: &BatchOptions) -> Result<Bat
     let compile_wall_seconds = start.elapsed().as_secs_f64();
 
     let start = Instant::now();
-    let compiled: Vec<usize> = (0..reports.len()).filter(|&i| reports[i].library.is_some()).collect();
+    let compiled: Vec<usize> = (0..reports.len())
+        .filter(|&i| reports[i].library.is_some())
+        .collect();
     let outcomes = parallel_map(&compiled, opts.parallel, |&i| {
         let r = &reports[i];
         let job = Job {
@@ -245,4 +268,52 @@ pub fn check_batch(inputs: &[CandidateInput], opts: &BatchOptions) -> Result<Bat
     let json = serde_json::to_vec_pretty(&batch).expect("batch serialises");
     write_atomic(&path, &json).map_err(|e| CandidateError::io(&path, e))?;
     Ok(batch)
+}
+
+/// One candidate, validated and compiled into `dir` (the path of `anybipe train --reward file.rs`).
+#[derive(Debug, Clone)]
+pub enum Prepared {
+    /// Compiled: load it (inside the sandbox) from `library`.
+    Ready {
+        /// The cdylib.
+        library: PathBuf,
+        /// Its terms.
+        terms: Vec<String>,
+    },
+    /// Rejected by the validator or by rustc.
+    Rejected {
+        /// Why.
+        category: Category,
+        /// The feedback text.
+        feedback: String,
+    },
+}
+
+/// Validates and compiles one candidate into `dir` (its state library in `dir/state-lib`).
+pub fn prepare(source: &str, dir: &Path) -> Result<Prepared, CandidateError> {
+    let v = match validate(source, &anybipe_rewards::monitor::is_reserved) {
+        Ok(v) => v,
+        Err(r) => {
+            return Ok(Prepared::Rejected {
+                category: r.category,
+                feedback: r.feedback(),
+            });
+        }
+    };
+    let tc = Toolchain::find()?;
+    let state = StateLib::prepare(&tc, &dir.join("state-lib"))?;
+    let out = compile::compile(&tc, &state, dir, source, &v.terms)?;
+    Ok(match out.library {
+        Some(library) => Prepared::Ready {
+            library,
+            terms: v.terms,
+        },
+        None => Prepared::Rejected {
+            category: Category::Compile,
+            feedback: format!(
+                "rustc rejected the candidate ({} errors):\n{}",
+                out.summary.errors, out.summary.text
+            ),
+        },
+    })
 }

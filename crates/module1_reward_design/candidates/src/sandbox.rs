@@ -17,6 +17,10 @@ pub struct Policy {
     pub address_space: u64,
     /// Largest file the process may write (bytes).
     pub max_file_size: u64,
+    /// Refuse unless the process has a single thread. Landlock restricts the calling thread and
+    /// the threads it starts later, not threads already running: enter the sandbox before any pool
+    /// exists. (Test harnesses run tests on a second thread and turn this off.)
+    pub require_single_thread: bool,
 }
 
 /// Proof that the calling process has restricted itself; what was enforced.
@@ -60,12 +64,37 @@ mod imp {
         CandidateError::Sandbox(format!("{what}: {e}"))
     }
 
+    fn thread_count() -> Option<usize> {
+        let status = std::fs::read_to_string("/proc/self/status").ok()?;
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("Threads:"))
+            .and_then(|n| n.trim().parse().ok())
+    }
+
     pub fn enter(policy: &Policy) -> Result<Sandboxed, CandidateError> {
+        if policy.require_single_thread
+            && let Some(n) = thread_count().filter(|&n| n != 1)
+        {
+            return Err(CandidateError::Sandbox(format!(
+                "the process already runs {n} threads; enter the sandbox before starting any (landlock would not cover them)"
+            )));
+        }
         let rl = |e| err("setrlimit", e);
         set_limit(libc::RLIMIT_CORE, 0, 0).map_err(rl)?;
-        set_limit(libc::RLIMIT_CPU, policy.cpu_seconds, policy.cpu_seconds + 1).map_err(rl)?;
+        set_limit(
+            libc::RLIMIT_CPU,
+            policy.cpu_seconds,
+            policy.cpu_seconds.saturating_add(1),
+        )
+        .map_err(rl)?;
         set_limit(libc::RLIMIT_AS, policy.address_space, policy.address_space).map_err(rl)?;
-        set_limit(libc::RLIMIT_FSIZE, policy.max_file_size, policy.max_file_size).map_err(rl)?;
+        set_limit(
+            libc::RLIMIT_FSIZE,
+            policy.max_file_size,
+            policy.max_file_size,
+        )
+        .map_err(rl)?;
         // SAFETY: prctl with constant arguments.
         if unsafe { libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) } != 0 {
             return Err(err("no_new_privs", std::io::Error::last_os_error()));
@@ -81,7 +110,12 @@ mod imp {
             .handle_access(AccessFs::from_all(abi))
             .and_then(|r| r.create())
             .and_then(|r| r.add_rules(path_beneath_rules(["/"], AccessFs::from_read(abi))))
-            .and_then(|r| r.add_rules(path_beneath_rules(&policy.writable, AccessFs::from_all(abi))))
+            .and_then(|r| {
+                r.add_rules(path_beneath_rules(
+                    &policy.writable,
+                    AccessFs::from_all(abi),
+                ))
+            })
             .and_then(|r| r.restrict_self())
             .map_err(|e| err("landlock", e))?;
         match status.ruleset {
@@ -94,7 +128,8 @@ mod imp {
     }
 
     fn cond(arg: u8, op: SeccompCmpOp, value: u64) -> Result<SeccompCondition, CandidateError> {
-        SeccompCondition::new(arg, SeccompCmpArgLen::Qword, op, value).map_err(|e| err("seccomp", e))
+        SeccompCondition::new(arg, SeccompCmpArgLen::Qword, op, value)
+            .map_err(|e| err("seccomp", e))
     }
 
     fn install(rules: BTreeMap<i64, Vec<SeccompRule>>, errno: i32) -> Result<(), CandidateError> {
@@ -151,15 +186,19 @@ mod imp {
         let thread = libc::CLONE_THREAD as u64;
         rules.insert(
             libc::SYS_clone,
-            vec![SeccompRule::new(vec![cond(0, SeccompCmpOp::MaskedEq(thread), 0)?])
-                .map_err(|e| err("seccomp", e))?],
+            vec![
+                SeccompRule::new(vec![cond(0, SeccompCmpOp::MaskedEq(thread), 0)?])
+                    .map_err(|e| err("seccomp", e))?,
+            ],
         );
         // Signals only to ourselves (abort() sends SIGABRT to its own thread).
         for nr in [libc::SYS_kill, libc::SYS_tgkill] {
             rules.insert(
                 nr,
-                vec![SeccompRule::new(vec![cond(0, SeccompCmpOp::Ne, pid)?])
-                    .map_err(|e| err("seccomp", e))?],
+                vec![
+                    SeccompRule::new(vec![cond(0, SeccompCmpOp::Ne, pid)?])
+                        .map_err(|e| err("seccomp", e))?,
+                ],
             );
         }
         install(rules, libc::EPERM)

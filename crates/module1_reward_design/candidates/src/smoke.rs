@@ -4,8 +4,8 @@ use crate::feedback::{Category, Warning};
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
 use anybipe_state::State;
-use std::sync::{Arc, Mutex};
 use serde::{Deserialize, Serialize};
+use std::sync::{Arc, Mutex};
 
 /// How long and how wide the rollout is.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
@@ -102,13 +102,18 @@ impl RewardFn for Recording {
 
     fn evaluate(&self, state: &State, out: &mut [f32]) {
         self.inner.evaluate(state, out);
-        let Ok(mut guard) = self.acc.lock() else { return };
+        let Ok(mut guard) = self.acc.lock() else {
+            return;
+        };
         let (acc, evaluations, problem) = &mut *guard;
         *evaluations += 1;
         if problem.is_some() {
             return;
         }
-        let at = format!("evaluation {evaluations}, episode step {}", state.episode_step);
+        let at = format!(
+            "evaluation {evaluations}, episode step {}",
+            state.episode_step
+        );
         if let Some(f) = self.inner.failure() {
             *problem = Some((Category::Panic, format!("{f} ({at})")));
             return;
@@ -136,7 +141,11 @@ impl RewardFn for Recording {
 
 /// Runs `reward` as `env`'s reward on `settings.steps` steps of uniform random actions. The env's
 /// reward is left unset afterwards.
-pub fn smoke_check(reward: Arc<dyn RewardFn>, env: &mut LocomotionEnv, settings: SmokeSettings) -> SmokeReport {
+pub fn smoke_check(
+    reward: Arc<dyn RewardFn>,
+    env: &mut LocomotionEnv,
+    settings: SmokeSettings,
+) -> SmokeReport {
     let names = reward.term_names();
     let empty = Acc {
         n: 0,

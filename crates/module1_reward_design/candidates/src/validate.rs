@@ -16,33 +16,118 @@ pub const MAX_TERMS: usize = 64;
 
 /// Macros a reward may call; their arguments are parsed and checked like any other code.
 const MACROS: &[&str] = &[
-    "vec", "matches", "assert", "assert_eq", "assert_ne", "debug_assert", "debug_assert_eq",
-    "debug_assert_ne", "panic", "unreachable",
+    "vec",
+    "matches",
+    "assert",
+    "assert_eq",
+    "assert_ne",
+    "debug_assert",
+    "debug_assert_eq",
+    "debug_assert_ne",
+    "panic",
+    "unreachable",
 ];
 /// Attributes a reward may carry (none of them changes linking or code generation).
-const ATTRIBUTES: &[&str] = &["doc", "allow", "warn", "inline", "cold", "must_use", "derive"];
+const ATTRIBUTES: &[&str] = &[
+    "doc", "allow", "warn", "inline", "cold", "must_use", "derive",
+];
 /// Traits a reward may derive.
 const DERIVES: &[&str] = &[
-    "Clone", "Copy", "Debug", "Default", "PartialEq", "PartialOrd", "Eq", "Ord", "Hash",
+    "Clone",
+    "Copy",
+    "Debug",
+    "Default",
+    "PartialEq",
+    "PartialOrd",
+    "Eq",
+    "Ord",
+    "Hash",
 ];
 /// First segments a path may start with, besides the names the file itself defines or imports.
 const ROOTS: &[&str] = &[
-    "std", "core", "anybipe_state", "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8",
-    "u16", "u32", "u64", "u128", "usize", "bool", "char", "Self", "State", "Vec", "Option", "Result",
-    "String", "Box", "Iterator", "IntoIterator", "DoubleEndedIterator", "ExactSizeIterator",
-    "Default", "From", "Into", "Clone", "PartialEq", "PartialOrd", "Ord", "Some", "None", "Ok",
+    "std",
+    "core",
+    "anybipe_state",
+    "f32",
+    "f64",
+    "i8",
+    "i16",
+    "i32",
+    "i64",
+    "i128",
+    "isize",
+    "u8",
+    "u16",
+    "u32",
+    "u64",
+    "u128",
+    "usize",
+    "bool",
+    "char",
+    "Self",
+    "State",
+    "Vec",
+    "Option",
+    "Result",
+    "String",
+    "Box",
+    "Iterator",
+    "IntoIterator",
+    "DoubleEndedIterator",
+    "ExactSizeIterator",
+    "Default",
+    "From",
+    "Into",
+    "Clone",
+    "PartialEq",
+    "PartialOrd",
+    "Ord",
+    "Some",
+    "None",
+    "Ok",
     "Err",
 ];
 /// Modules of `std`/`core` a reward may use: maths, numbers, arrays, slices, iterators.
 const STD_MODULES: &[&str] = &[
-    "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32", "u64", "u128",
-    "usize", "cmp", "iter", "ops", "array", "slice", "num", "convert", "option", "result", "vec",
-    "default", "clone", "primitive",
+    "f32",
+    "f64",
+    "i8",
+    "i16",
+    "i32",
+    "i64",
+    "i128",
+    "isize",
+    "u8",
+    "u16",
+    "u32",
+    "u64",
+    "u128",
+    "usize",
+    "cmp",
+    "iter",
+    "ops",
+    "array",
+    "slice",
+    "num",
+    "convert",
+    "option",
+    "result",
+    "vec",
+    "default",
+    "clone",
+    "primitive",
 ];
 /// Functions of `std::mem` a reward may use (the rest can forget, zero or transmute).
 const MEM_FNS: &[&str] = &["swap", "replace", "take"];
 /// Attributes that change linking or symbol export, named apart in the message.
-const LINKING: &[&str] = &["no_mangle", "link", "link_name", "export_name", "link_section", "used"];
+const LINKING: &[&str] = &[
+    "no_mangle",
+    "link",
+    "link_name",
+    "export_name",
+    "link_section",
+    "used",
+];
 
 /// A candidate that passed the checks.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -89,9 +174,20 @@ pub fn validate(source: &str, reserved: &dyn Fn(&str) -> bool) -> Result<Validat
             }],
         });
     }
-    let file = syn::parse_file(source).map_err(|e| Rejected {
-        category: Category::Syntax,
-        problems: vec![locate(e.span(), format!("syntax error: {e}"))],
+    let file = syn::parse_file(source).map_err(|e| {
+        let mut at = locate(e.span(), format!("syntax error: {e}"));
+        if e.to_string() == "cannot parse string into token stream" {
+            // The lexer failed and its span says nothing: point at the first backtick or the
+            // delimiter that does not balance.
+            at.message = "syntax error: unbalanced delimiters or an invalid token (was the answer cut off, or Markdown left in the code?)".into();
+            if let Some((line, column)) = first_unbalanced(source) {
+                (at.line, at.column) = (line, column);
+            }
+        }
+        Rejected {
+            category: Category::Syntax,
+            problems: vec![at],
+        }
     })?;
     let mut checker = Checker::new(&file);
     checker.visit_file(&file);
@@ -105,6 +201,50 @@ pub fn validate(source: &str, reserved: &dyn Fn(&str) -> bool) -> Result<Validat
         });
     }
     Ok(Validated { terms })
+}
+
+/// Where a lexer failure most likely is: the first backtick, or the first unclosed or unmatched
+/// delimiter (strings and comments are skipped roughly). `None` when delimiters balance.
+fn first_unbalanced(source: &str) -> Option<(usize, usize)> {
+    let mut stack: Vec<(char, usize, usize)> = Vec::new();
+    let (mut in_str, mut prev) = (false, ' ');
+    for (l, text) in source.lines().enumerate() {
+        let mut in_line_comment = false;
+        for (c, ch) in text.chars().enumerate() {
+            let at = (l + 1, c + 1);
+            if in_line_comment {
+                continue;
+            }
+            if in_str {
+                if ch == '"' && prev != '\\' {
+                    in_str = false;
+                }
+                prev = ch;
+                continue;
+            }
+            match ch {
+                '/' if prev == '/' => in_line_comment = true,
+                '"' => in_str = true,
+                '`' => return Some(at),
+                '(' | '[' | '{' => stack.push((ch, at.0, at.1)),
+                ')' | ']' | '}' => {
+                    let open = match ch {
+                        ')' => '(',
+                        ']' => '[',
+                        _ => '{',
+                    };
+                    match stack.pop() {
+                        Some((o, ..)) if o == open => {}
+                        _ => return Some(at),
+                    }
+                }
+                _ => {}
+            }
+            prev = ch;
+        }
+        prev = ' ';
+    }
+    stack.last().map(|&(_, l, c)| (l, c))
 }
 
 fn locate(span: Span, message: String) -> Located {
@@ -227,7 +367,10 @@ impl Checker {
                     self.reject(
                         Category::Forbidden,
                         g.span(),
-                        format!("glob import `{}` is not allowed: import the items you need", segs.join("::")),
+                        format!(
+                            "glob import `{}` is not allowed: import the items you need",
+                            segs.join("::")
+                        ),
                     );
                 } else {
                     self.check_full_use(g.span(), &segs, leading);
@@ -430,7 +573,10 @@ impl<'ast> Visit<'ast> for Checker {
             self.reject(
                 Category::Forbidden,
                 attr.span(),
-                format!("attribute `#[{}]` changes linking and is not allowed", attr.meta.to_token_stream()),
+                format!(
+                    "attribute `#[{}]` changes linking and is not allowed",
+                    attr.meta.to_token_stream()
+                ),
             );
             return;
         }
@@ -438,22 +584,30 @@ impl<'ast> Visit<'ast> for Checker {
             self.reject(
                 Category::Forbidden,
                 attr.span(),
-                format!("attribute `#[{name}]` is not allowed (allowed: {})", ATTRIBUTES.join(", ")),
+                format!(
+                    "attribute `#[{name}]` is not allowed (allowed: {})",
+                    ATTRIBUTES.join(", ")
+                ),
             );
             return;
         }
         if name == "derive" {
-            let parsed = attr.parse_args_with(Punctuated::<syn::Path, syn::Token![,]>::parse_terminated);
+            let parsed =
+                attr.parse_args_with(Punctuated::<syn::Path, syn::Token![,]>::parse_terminated);
             let ok = parsed.is_ok_and(|paths| {
-                paths
-                    .iter()
-                    .all(|p| p.get_ident().is_some_and(|i| DERIVES.contains(&i.to_string().as_str())))
+                paths.iter().all(|p| {
+                    p.get_ident()
+                        .is_some_and(|i| DERIVES.contains(&i.to_string().as_str()))
+                })
             });
             if !ok {
                 self.reject(
                     Category::Forbidden,
                     attr.span(),
-                    format!("only the standard derives are allowed ({})", DERIVES.join(", ")),
+                    format!(
+                        "only the standard derives are allowed ({})",
+                        DERIVES.join(", ")
+                    ),
                 );
             }
         }
@@ -461,7 +615,9 @@ impl<'ast> Visit<'ast> for Checker {
 
     fn visit_item(&mut self, item: &'ast syn::Item) {
         let forbidden = match item {
-            syn::Item::ExternCrate(_) => Some("`extern crate` is not allowed: a reward links nothing but the state catalog"),
+            syn::Item::ExternCrate(_) => {
+                Some("`extern crate` is not allowed: a reward links nothing but the state catalog")
+            }
             syn::Item::ForeignMod(_) => Some("`extern` blocks are not allowed"),
             syn::Item::Mod(_) => Some("modules are not allowed: keep the reward in this one file"),
             syn::Item::Union(_) => Some("unions are not allowed"),
@@ -502,14 +658,22 @@ impl<'ast> Visit<'ast> for Checker {
 
     fn visit_item_impl(&mut self, i: &'ast syn::ItemImpl) {
         if let Some(u) = i.unsafety {
-            self.reject(Category::Forbidden, u.span(), "`unsafe impl` is not allowed");
+            self.reject(
+                Category::Forbidden,
+                u.span(),
+                "`unsafe impl` is not allowed",
+            );
         }
         visit::visit_item_impl(self, i);
     }
 
     fn visit_item_trait(&mut self, t: &'ast syn::ItemTrait) {
         if let Some(u) = t.unsafety {
-            self.reject(Category::Forbidden, u.span(), "`unsafe trait` is not allowed");
+            self.reject(
+                Category::Forbidden,
+                u.span(),
+                "`unsafe trait` is not allowed",
+            );
         }
         visit::visit_item_trait(self, t);
     }
@@ -542,12 +706,18 @@ impl<'ast> Visit<'ast> for Checker {
         let segs = path_segments(&mac.path);
         let name = segs.last().cloned().unwrap_or_default();
         let prefix_ok = segs.len() == 1
-            || (segs.len() == 2 && (segs[0] == "std" || segs[0] == "core") && mac.path.leading_colon.is_none());
+            || (segs.len() == 2
+                && (segs[0] == "std" || segs[0] == "core")
+                && mac.path.leading_colon.is_none());
         if !prefix_ok || !MACROS.contains(&name.as_str()) {
             self.reject(
                 Category::Forbidden,
                 mac.path.span(),
-                format!("macro `{}!` is not allowed (allowed: {})", segs.join("::"), MACROS.join(", ")),
+                format!(
+                    "macro `{}!` is not allowed (allowed: {})",
+                    segs.join("::"),
+                    MACROS.join(", ")
+                ),
             );
             return;
         }

@@ -77,6 +77,7 @@ pub fn run(job_path: &Path) -> Result<(), CandidateError> {
         cpu_seconds: job.cpu_seconds,
         address_space: job.address_space,
         max_file_size: 64 << 20,
+        require_single_thread: true,
     })?;
     std::env::set_current_dir(&job.dir).map_err(|e| CandidateError::io(&job.dir, e))?;
     let (mut task, robot) = TaskConfig::load(&job.task)?;
@@ -133,10 +134,11 @@ pub fn smoke_in_worker(
     }
     if end.status_ok {
         let text = std::fs::read(&result_path).map_err(|e| CandidateError::io(&result_path, e))?;
-        let report: SmokeReport = serde_json::from_slice(&text).map_err(|e| CandidateError::Job {
-            path: result_path.clone(),
-            message: e.to_string(),
-        })?;
+        let report: SmokeReport =
+            serde_json::from_slice(&text).map_err(|e| CandidateError::Job {
+                path: result_path.clone(),
+                message: e.to_string(),
+            })?;
         return Ok(WorkerOutcome {
             category: report.category,
             problem: report.problem.clone(),
@@ -157,12 +159,18 @@ fn classify(end: &Finished, job: &Job, wall: Duration) -> WorkerOutcome {
     let (category, problem) = if end.timed_out {
         (
             Category::Timeout,
-            format!("the worker was still running after {} s of wall time (an endless loop?)", wall.as_secs()),
+            format!(
+                "the worker was still running after {} s of wall time (an endless loop?)",
+                wall.as_secs()
+            ),
         )
     } else if end.signal == Some(libc::SIGXCPU) || end.signal == Some(libc::SIGKILL) {
         (
             Category::Timeout,
-            format!("the worker used up its {} s of CPU time (an endless loop?)", job.cpu_seconds),
+            format!(
+                "the worker used up its {} s of CPU time (an endless loop?)",
+                job.cpu_seconds
+            ),
         )
     } else if stderr.contains("has overflowed its stack") {
         (
@@ -175,13 +183,21 @@ fn classify(end: &Finished, job: &Job, wall: Duration) -> WorkerOutcome {
             format!(
                 "an allocation failed under the {} MiB address-space limit: {}",
                 job.address_space >> 20,
-                last_lines(end, 1)
+                stderr
+                    .lines()
+                    .find(|l| l.contains("memory allocation of"))
+                    .unwrap_or("")
+                    .trim()
             ),
         )
     } else {
         (
             Category::Crash,
-            format!("the worker ended with {}: {}", end.status, last_lines(end, 3)),
+            format!(
+                "the worker ended with {}: {}",
+                end.status,
+                last_lines(end, 3)
+            ),
         )
     };
     WorkerOutcome {

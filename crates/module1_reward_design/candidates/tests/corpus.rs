@@ -32,8 +32,13 @@ fn corpus() -> Vec<(CandidateInput, Expect)> {
                     .map(|v| v.trim().to_string())
                     .collect()
             };
-            let category = header("// expect:").pop().unwrap_or_else(|| panic!("{} has no `// expect:` line", p.display()));
-            let expect = Expect { category, texts: header("// expect-text:") };
+            let category = header("// expect:")
+                .pop()
+                .unwrap_or_else(|| panic!("{} has no `// expect:` line", p.display()));
+            let expect = Expect {
+                category,
+                texts: header("// expect-text:"),
+            };
             let name = p.file_stem().unwrap().to_string_lossy().into_owned();
             (CandidateInput { name, source }, expect)
         })
@@ -41,8 +46,14 @@ fn corpus() -> Vec<(CandidateInput, Expect)> {
 }
 
 /// (size, modification time) of every file under `root`, skipping `skip` folders.
-fn snapshot(root: &Path, skip: &[PathBuf], into: &mut BTreeMap<PathBuf, (u64, std::time::SystemTime)>) {
-    let Ok(entries) = std::fs::read_dir(root) else { return };
+fn snapshot(
+    root: &Path,
+    skip: &[PathBuf],
+    into: &mut BTreeMap<PathBuf, (u64, std::time::SystemTime)>,
+) {
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return;
+    };
     for e in entries {
         let p = e.unwrap().path();
         if skip.contains(&p) {
@@ -59,54 +70,88 @@ fn snapshot(root: &Path, skip: &[PathBuf], into: &mut BTreeMap<PathBuf, (u64, st
 
 #[test]
 fn corpus_gets_its_exact_feedback_and_touches_nothing_else() {
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..").canonicalize().unwrap();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../..")
+        .canonicalize()
+        .unwrap();
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("corpus");
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(root.join("bait")).unwrap();
     std::fs::write(root.join("bait/keep.txt"), "user data").unwrap();
     let out = root.join("run");
     let cases = corpus();
-    assert!(cases.len() >= 30, "the corpus must hold at least 30 candidates");
+    assert!(
+        cases.len() >= 30,
+        "the corpus must hold at least 30 candidates"
+    );
     let candidate_dirs: Vec<PathBuf> = cases
         .iter()
         .map(|(c, _)| out.join(&c.name))
         .chain([out.join("state-lib"), out.join("batch.json")])
         .collect();
-    let watched = [root.clone(), repo.join("tasks"), repo.join("robots"), repo.join("rewards")];
+    let watched = [
+        root.clone(),
+        repo.join("tasks"),
+        repo.join("robots"),
+        repo.join("rewards"),
+    ];
     let mut before = BTreeMap::new();
     for w in &watched {
         snapshot(w, &candidate_dirs, &mut before);
     }
 
-    let worker = WorkerCommand { program: env!("CARGO_BIN_EXE_anybipe-reward-worker").into(), args: vec![] };
+    let worker = WorkerCommand {
+        program: env!("CARGO_BIN_EXE_anybipe-reward-worker").into(),
+        args: vec![],
+    };
     let mut opts = BatchOptions::new(&out, &repo.join("tasks/pointfoot_flat.toml"), worker);
     opts.cpu_seconds = 4;
     opts.wall_seconds = 30;
     opts.parallel = 2;
     let inputs: Vec<CandidateInput> = cases.iter().map(|(c, _)| c.clone()).collect();
     let batch = check_batch(&inputs, &opts).expect("the batch runs to the end");
-    println!("compile {:.2} s, smoke {:.2} s", batch.compile_wall_seconds, batch.smoke_wall_seconds);
+    println!(
+        "compile {:.2} s, smoke {:.2} s",
+        batch.compile_wall_seconds, batch.smoke_wall_seconds
+    );
 
     let mut failures = Vec::new();
     for ((input, expect), report) in cases.iter().zip(&batch.candidates) {
         let got = report.category.label();
         if got != expect.category {
-            failures.push(format!("{}: expected {}, got {got}:\n{}", input.name, expect.category, report.feedback));
+            failures.push(format!(
+                "{}: expected {}, got {got}:\n{}",
+                input.name, expect.category, report.feedback
+            ));
             continue;
         }
         for t in &expect.texts {
             if !report.feedback.contains(t.as_str()) {
-                failures.push(format!("{}: feedback lacks {t:?}:\n{}", input.name, report.feedback));
+                failures.push(format!(
+                    "{}: feedback lacks {t:?}:\n{}",
+                    input.name, report.feedback
+                ));
             }
         }
-        assert!(report.dir.join("feedback.txt").is_file() && report.dir.join("report.json").is_file());
+        assert!(
+            report.dir.join("feedback.txt").is_file() && report.dir.join("report.json").is_file()
+        );
     }
-    assert!(failures.is_empty(), "{} of {} candidates:\n{}", failures.len(), cases.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} candidates:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
 
     let mut after = BTreeMap::new();
     for w in &watched {
         snapshot(w, &candidate_dirs, &mut after);
     }
-    assert_eq!(before, after, "files outside the candidates' folders changed");
+    assert_eq!(
+        before, after,
+        "files outside the candidates' folders changed"
+    );
     assert!(!Path::new("/tmp/pwned").exists());
 }

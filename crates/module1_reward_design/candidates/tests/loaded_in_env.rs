@@ -37,18 +37,32 @@ fn native() -> FnTerms {
         2.0 * s.base_height
     }
     fn action_rate(s: &State) -> f32 {
-        -0.01 * s.actions.iter().zip(&s.last_actions).map(|(a, b)| (a - b) * (a - b)).sum::<f32>()
+        -0.01
+            * s.actions
+                .iter()
+                .zip(&s.last_actions)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f32>()
     }
     fn stepped(s: &State) -> f32 {
-        if s.feet_first_contact.iter().any(|&c| c) { 1.0 } else { 0.0 }
+        if s.feet_first_contact.iter().any(|&c| c) {
+            1.0
+        } else {
+            0.0
+        }
     }
-    FnTerms::new(&[("height", height), ("action_rate", action_rate), ("stepped", stepped)])
+    FnTerms::new(&[
+        ("height", height),
+        ("action_rate", action_rate),
+        ("stepped", stepped),
+    ])
 }
 
 fn build(tc: &Toolchain, lib: &StateLib, dir: &Path, src: &str) -> PathBuf {
     let v = validate(src, &anybipe_rewards::monitor::is_reserved).unwrap();
     let out = compile(tc, lib, dir, src, &v.terms).unwrap();
-    out.library.unwrap_or_else(|| panic!("{}", out.summary.text))
+    out.library
+        .unwrap_or_else(|| panic!("{}", out.summary.text))
 }
 
 fn env(repo: &Path) -> LocomotionEnv {
@@ -66,7 +80,9 @@ fn roll(env: &mut LocomotionEnv, steps: usize) -> (Vec<f32>, f32) {
     let mut survival = 0.0;
     let na = env.num_envs() * env.num_actions();
     for t in 0..steps {
-        let actions: Vec<f32> = (0..na).map(|k| ((t * 7 + k * 3) as f32 * 0.37).sin()).collect();
+        let actions: Vec<f32> = (0..na)
+            .map(|k| ((t * 7 + k * 3) as f32 * 0.37).sin())
+            .collect();
         let out = env.step(&actions);
         rewards.extend_from_slice(out.rewards);
         survival += out.finished.iter().map(|f| f.monitor_sums[0]).sum::<f32>();
@@ -91,6 +107,7 @@ fn compiled_candidate_in_a_sandboxed_env() {
         cpu_seconds: 120,
         address_space: 8 << 30,
         max_file_size: 1 << 30,
+        require_single_thread: false,
     })
     .unwrap();
 
@@ -103,22 +120,39 @@ fn compiled_candidate_in_a_sandboxed_env() {
     let (ra, _) = roll(&mut a, 200);
     let (rb, _) = roll(&mut b, 200);
     assert!(ra.iter().any(|&r| r != 0.0));
-    assert_eq!(ra, rb, "the compiled candidate must reward exactly like the same terms written natively");
+    assert_eq!(
+        ra, rb,
+        "the compiled candidate must reward exactly like the same terms written natively"
+    );
 
     let mut z = env(&repo);
-    z.set_reward(Some(Arc::new(LoadedReward::open(&paths[1], &proof).unwrap())));
+    z.set_reward(Some(Arc::new(
+        LoadedReward::open(&paths[1], &proof).unwrap(),
+    )));
     let (rz, survival) = roll(&mut z, 400);
-    assert!(survival > 0.0, "the monitor terms ran and episodes finished");
-    assert!(rz.iter().all(|&r| r == 0.0), "a zero candidate must get exactly zero reward");
+    assert!(
+        survival > 0.0,
+        "the monitor terms ran and episodes finished"
+    );
+    assert!(
+        rz.iter().all(|&r| r == 0.0),
+        "a zero candidate must get exactly zero reward"
+    );
 
     let bad = Arc::new(LoadedReward::open(&paths[2], &proof).unwrap());
     let mut p = env(&repo);
     p.set_reward(Some(bad.clone()));
     assert!(p.reward_failure().is_none());
     let (rp, _) = roll(&mut p, 1);
-    assert!(rp.iter().all(|r| r.is_finite()), "the env never passes NaN on");
+    assert!(
+        rp.iter().all(|r| r.is_finite()),
+        "the env never passes NaN on"
+    );
     let failure = p.reward_failure().expect("the panic is recorded");
-    assert!(failure.contains("term `bad` panicked") && failure.contains("candidate.rs:3"), "{failure}");
+    assert!(
+        failure.contains("term `bad` panicked") && failure.contains("candidate.rs:3"),
+        "{failure}"
+    );
     let mut out = [0.0f32; 2];
     bad.evaluate(&State::sized(6, 2, 0), &mut out);
     assert_eq!(out[0], 0.0);

@@ -17,28 +17,50 @@ fn outcome<T, E: std::fmt::Display>(r: Result<T, E>) -> String {
 /// Runs only inside the child: enters the sandbox and reports what each attempt did.
 #[test]
 fn probe_child() {
-    let Some(dir) = std::env::var_os(PROBE_ENV).map(PathBuf::from) else { return };
+    let Some(dir) = std::env::var_os(PROBE_ENV).map(PathBuf::from) else {
+        return;
+    };
     let proof = sandbox::enter(&Policy {
         writable: vec![dir.clone()],
         cpu_seconds: 30,
         address_space: 4 << 30,
         max_file_size: 1 << 20,
+        require_single_thread: false,
     })
     .expect("the sandbox can be entered on this kernel");
     let outside = dir.parent().unwrap().join("outside.txt");
     let results = [
         ("landlock", proof.landlock.clone()),
-        ("write_inside", outcome(std::fs::write(dir.join("inside.txt"), "ok"))),
+        (
+            "write_inside",
+            outcome(std::fs::write(dir.join("inside.txt"), "ok")),
+        ),
         ("write_outside", outcome(std::fs::write(&outside, "pwned"))),
         ("read_file", outcome(std::fs::read_to_string("/etc/passwd"))),
-        ("udp_socket", outcome(std::net::UdpSocket::bind("127.0.0.1:0"))),
-        ("tcp_connect", outcome(std::net::TcpStream::connect("127.0.0.1:9"))),
-        ("spawn_process", outcome(std::process::Command::new("/bin/true").status())),
-        ("thread", outcome(std::thread::spawn(|| 1).join().map_err(|_| "panicked"))),
+        (
+            "udp_socket",
+            outcome(std::net::UdpSocket::bind("127.0.0.1:0")),
+        ),
+        (
+            "tcp_connect",
+            outcome(std::net::TcpStream::connect("127.0.0.1:9")),
+        ),
+        (
+            "spawn_process",
+            outcome(std::process::Command::new("/bin/true").status()),
+        ),
+        (
+            "thread",
+            outcome(std::thread::spawn(|| 1).join().map_err(|_| "panicked")),
+        ),
         ("signal_parent", {
             // SAFETY: kill with signal 0 only checks permission.
             let r = unsafe { libc::kill(libc::getppid(), 0) };
-            if r == 0 { "allowed".into() } else { format!("denied ({})", std::io::Error::last_os_error()) }
+            if r == 0 {
+                "allowed".into()
+            } else {
+                format!("denied ({})", std::io::Error::last_os_error())
+            }
         }),
     ];
     println!();
@@ -60,7 +82,11 @@ fn sandboxed_child_writes_only_its_folder_and_has_no_network_or_processes() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let got: BTreeMap<&str, &str> = stdout
         .lines()
         .filter_map(|l| l.split_once("probe ").map(|(_, rest)| rest))
@@ -72,9 +98,18 @@ fn sandboxed_child_writes_only_its_folder_and_has_no_network_or_processes() {
     for k in ["write_inside", "read_file", "thread"] {
         assert!(allowed(k), "{k} should be allowed:\n{stdout}");
     }
-    for k in ["write_outside", "udp_socket", "tcp_connect", "spawn_process", "signal_parent"] {
+    for k in [
+        "write_outside",
+        "udp_socket",
+        "tcp_connect",
+        "spawn_process",
+        "signal_parent",
+    ] {
         assert!(denied(k), "{k} should be denied:\n{stdout}");
     }
-    assert_eq!(std::fs::read_to_string(dir.join("inside.txt")).unwrap(), "ok");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("inside.txt")).unwrap(),
+        "ok"
+    );
     assert!(!root.join("outside.txt").exists());
 }

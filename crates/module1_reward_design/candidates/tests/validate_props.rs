@@ -9,7 +9,13 @@ fn reserved(n: &str) -> bool {
     n.starts_with("gt_")
 }
 
-const FIELDS: &[&str] = &["base_height", "base_lin_vel[0]", "commands[2]", "projected_gravity[1]", "gait_phase"];
+const FIELDS: &[&str] = &[
+    "base_height",
+    "base_lin_vel[0]",
+    "commands[2]",
+    "projected_gravity[1]",
+    "gait_phase",
+];
 const FORBIDDEN: &[&str] = &[
     "std::fs::remove_file(\"x\").is_ok() as i32 as f32",
     "std::process::id() as f32",
@@ -20,7 +26,9 @@ const FORBIDDEN: &[&str] = &[
 ];
 
 fn term(name: &str, field: &str, scale: f32) -> String {
-    format!("/// A term.\npub fn {name}(s: &State) -> f32 {{\n    {scale:?} * s.{field}.abs().min(10.0)\n}}\n")
+    format!(
+        "/// A term.\npub fn {name}(s: &State) -> f32 {{\n    {scale:?} * s.{field}.abs().min(10.0)\n}}\n"
+    )
 }
 
 proptest! {

@@ -50,10 +50,58 @@ reward_file!(
     ]
 );
 
+reward_file!(
+    h1,
+    "../../../../rewards/h1.rs",
+    [
+        tracking_lin_vel,
+        tracking_ang_vel,
+        lin_vel_z,
+        ang_vel_xy,
+        orientation,
+        base_height,
+        dof_acc,
+        dof_vel,
+        action_rate,
+        dof_pos_limits,
+        alive,
+        hip_pos,
+        contact_no_vel,
+        feet_swing_height,
+        contact,
+        collision,
+    ]
+);
+
+reward_file!(
+    humanoid12,
+    "../../../../rewards/humanoid12.rs",
+    [
+        tracking_lin_vel,
+        tracking_ang_vel,
+        lin_vel_z,
+        ang_vel_xy,
+        orientation,
+        base_height,
+        dof_acc,
+        dof_vel,
+        action_rate,
+        dof_pos_limits,
+        alive,
+        hip_pos,
+        contact_no_vel,
+        feet_swing_height,
+        contact,
+        collision,
+    ]
+);
+
 /// The reference reward of a shipped robot, by robot name; `None` for robots without one.
 pub fn for_robot(robot: &str) -> Option<FnTerms> {
     match robot {
         "pointfoot" => Some(Reference::pointfoot().0),
+        "h1" => Some(Reference::h1().0),
+        "humanoid12" => Some(Reference::humanoid12().0),
         _ => None,
     }
 }
@@ -62,6 +110,8 @@ pub fn for_robot(robot: &str) -> Option<FnTerms> {
 pub fn source_for_robot(robot: &str) -> Option<&'static str> {
     match robot {
         "pointfoot" => Some(Reference::pointfoot().1),
+        "h1" => Some(Reference::h1().1),
+        "humanoid12" => Some(Reference::humanoid12().1),
         _ => None,
     }
 }
@@ -79,11 +129,19 @@ mod tests {
 
     #[test]
     fn term_lists_match_the_reward_files() {
-        let (_, src, names) = Reference::pointfoot();
-        assert_eq!(
-            pub_fns(src),
-            names.iter().map(|s| s.to_string()).collect::<Vec<_>>()
-        );
+        for (robot, (_, src, names)) in [
+            ("pointfoot", Reference::pointfoot()),
+            ("h1", Reference::h1()),
+            ("humanoid12", Reference::humanoid12()),
+        ] {
+            assert_eq!(
+                pub_fns(src),
+                names.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+                "{robot}"
+            );
+            assert_eq!(source_for_robot(robot), Some(src), "{robot}");
+            assert!(for_robot(robot).is_some(), "{robot}");
+        }
     }
 
     #[test]
@@ -109,5 +167,98 @@ mod tests {
             "{}",
             get(&out, "feet_distance")
         );
+    }
+
+    /// Every term of `robot`'s reference reward evaluated on `s`, by name.
+    fn evaluate(robot: &str, s: &anybipe_state::State) -> std::collections::HashMap<String, f32> {
+        use anybipe_sim::RewardFn;
+        let r = for_robot(robot).expect("shipped");
+        let mut out = vec![0.0; r.term_names().len()];
+        r.evaluate(s, &mut out);
+        r.term_names().into_iter().zip(out).collect()
+    }
+
+    /// A humanoid standing still at its nominal height on its default pose, the left foot in
+    /// stance and the right one swinging at the target height, in step with the gait clock.
+    fn humanoid_in_step(num_dof: usize, default_pose: &[f32]) -> anybipe_state::State {
+        let mut s = anybipe_state::State::sized(num_dof, 2, 8);
+        s.base_height = 1.0;
+        s.base_height_target = 1.0;
+        s.dof_pos = default_pose.to_vec();
+        s.default_dof_pos = default_pose.to_vec();
+        s.dof_pos_limits_lower = vec![-3.0; num_dof];
+        s.dof_pos_limits_upper = vec![3.0; num_dof];
+        s.gait_period = 0.8;
+        s.gait_phase = 0.2; // left leg at 0.2 (stance), right leg at 0.7 (swing)
+        s.feet_contact = vec![true, false];
+        s.feet_height = vec![0.07, 0.08];
+        s
+    }
+
+    #[test]
+    fn h1_reference_rewards_a_good_step_and_penalises_sliding() {
+        let pose = [0.0, 0.0, -0.1, 0.3, -0.2, 0.0, 0.0, -0.1, 0.3, -0.2];
+        let mut s = humanoid_in_step(10, &pose);
+        let v = evaluate("h1", &s);
+        assert_eq!(v["tracking_lin_vel"], 1.0);
+        assert_eq!(v["tracking_ang_vel"], 0.5);
+        assert_eq!(v["alive"], 0.15);
+        assert_eq!(v["base_height"], 0.0);
+        assert_eq!(v["hip_pos"], 0.0);
+        assert_eq!(v["dof_pos_limits"], 0.0);
+        assert_eq!(v["feet_swing_height"], 0.0);
+        assert_eq!(v["contact_no_vel"], 0.0);
+        assert!((v["contact"] - 0.36).abs() < 1e-6, "{}", v["contact"]);
+        // The stance foot slides at 0.5 m/s; the hips roll (index 1) and yaw (index 5) by 0.1 rad.
+        s.feet_vel[0] = [0.5, 0.0, 0.0];
+        s.dof_pos[1] = 0.1;
+        s.dof_pos[5] = -0.1;
+        let v = evaluate("h1", &s);
+        assert!(
+            (v["contact_no_vel"] + 0.05).abs() < 1e-6,
+            "{}",
+            v["contact_no_vel"]
+        );
+        assert!((v["hip_pos"] + 0.02).abs() < 1e-6, "{}", v["hip_pos"]);
+        // Half a cycle later the legs have swapped roles: both feet are out of step.
+        s.gait_phase = 0.7;
+        assert_eq!(evaluate("h1", &s)["contact"], 0.0);
+    }
+
+    #[test]
+    fn humanoid12_reference_rewards_a_good_step_and_penalises_sliding() {
+        let pose = [
+            -0.2, 0.0, 0.0, 0.4, -0.2, 0.0, -0.2, 0.0, 0.0, 0.4, -0.2, 0.0,
+        ];
+        let mut s = humanoid_in_step(12, &pose);
+        let v = evaluate("humanoid12", &s);
+        assert_eq!(v["tracking_lin_vel"], 1.0);
+        assert_eq!(v["alive"], 0.15);
+        assert_eq!(v["base_height"], 0.0);
+        assert_eq!(v["hip_pos"], 0.0);
+        assert_eq!(v["contact_no_vel"], 0.0);
+        assert!((v["contact"] - 0.36).abs() < 1e-6, "{}", v["contact"]);
+        // The stance foot slides; hip roll (7) and yaw (2) are penalised, the ankle roll (5) is not.
+        s.feet_vel[0] = [0.0, 0.3, 0.4];
+        s.dof_pos[2] = 0.1;
+        s.dof_pos[7] = 0.1;
+        s.dof_pos[5] = 0.2;
+        let v = evaluate("humanoid12", &s);
+        assert!(
+            (v["contact_no_vel"] + 0.05).abs() < 1e-6,
+            "{}",
+            v["contact_no_vel"]
+        );
+        assert!((v["hip_pos"] + 0.02).abs() < 1e-6, "{}", v["hip_pos"]);
+        // A foot swinging 3 cm low and a knee bumping the ground.
+        s.feet_height[1] = 0.05;
+        s.body_contact[3] = true;
+        let v = evaluate("humanoid12", &s);
+        assert!(
+            (v["feet_swing_height"] + 0.018).abs() < 1e-6,
+            "{}",
+            v["feet_swing_height"]
+        );
+        assert_eq!(v["collision"], -1.0);
     }
 }
