@@ -322,7 +322,7 @@ mod tests {
     #[test]
     fn wrapper_lists_terms_in_order() {
         let w = wrapper_source(&["a".into(), "b_c".into()]);
-        assert!(w.contains("const NAMES: &[u8] = b\"a\\nb_c\";"));
+        assert!(w.contains("const NAMES: &[u8] = b\"a\nb_c\";"));
         assert!(w.contains("[fn(&State) -> f32; 2] = [candidate::a, candidate::b_c]"));
     }
 }
