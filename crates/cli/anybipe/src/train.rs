@@ -3,6 +3,7 @@ use anybipe_candidates::loaded::LoadedReward;
 use anybipe_candidates::sandbox::{self, Policy};
 use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
 use anybipe_candidates::{Prepared, prepare};
+use anybipe_rewards::selection::SelectionConfig;
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
 use anybipe_train::reference::from_spec;
 use anybipe_train::{TrainOptions, Trainer};
@@ -150,7 +151,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(t) = args.threads {
         task.env.threads = t;
     }
+    let selection = SelectionConfig::from_task(&path, task.selection.as_ref())?;
     let reward = reward_for(&args, &task, &robot.name)?;
+    let mut known = reward.term_names();
+    known.extend(
+        anybipe_rewards::monitor::NAMES
+            .iter()
+            .map(|n| n.to_string()),
+    );
+    known.extend(["terrain_level".to_string(), "episode_length_s".to_string()]);
+    selection.check(&known)?;
     let env = LocomotionEnv::new(task, robot)
         .with_context(|| format!("building the environment of {}", path.display()))?;
     let spec = args.reference.clone();
@@ -227,5 +237,46 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(o) = &summary.onnx {
         println!("ONNX policy: {}", o.display());
     }
+    report_selection(&selection, &summary, &args.out)
+}
+
+/// Prints the selection score `c_e * E_train + sum(c_obs * obs)` and writes it to <out>/selection.json.
+fn report_selection(
+    selection: &SelectionConfig,
+    summary: &anybipe_train::Summary,
+    out: &Path,
+) -> Result<()> {
+    let e_train = f64::from(summary.final_log.mean_success);
+    let metrics = summary.reflection.final_metrics();
+    if metrics.is_empty() {
+        println!("selection score: no episode finished at a reflection point; no score");
+        return Ok(());
+    }
+    let score = selection.score(e_train, &metrics)?;
+    let weights: Vec<String> = selection
+        .obs
+        .iter()
+        .map(|(k, w)| format!("{w} x {k} ({:.3})", metrics[k]))
+        .collect();
+    println!(
+        "selection score {score:.4} = {} x E_train ({e_train:.3}){}{}",
+        selection.c_e,
+        if weights.is_empty() { "" } else { " + " },
+        weights.join(" + ")
+    );
+    let json = serde_json::json!({
+        "e_train": e_train,
+        "score": score,
+        "c_e": selection.c_e,
+        "c_obs": selection.obs,
+        "metrics": metrics,
+    });
+    let path = out.join("selection.json");
+    anybipe_sim::codec::write_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "reward reflection (ten samples of every term): {}",
+        out.join(anybipe_train::trainer::REFLECTION_FILE).display()
+    );
     Ok(())
 }

@@ -281,3 +281,74 @@ fn train_with_a_reward_file_compiles_it_and_trains_sandboxed() {
         "{t}"
     );
 }
+
+#[test]
+fn train_reports_the_selection_score_of_the_task_weights() {
+    let dir = Path::new(&tmp("cli_selection")).to_path_buf();
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap();
+    let robot = repo().join("robots/pointfoot/robot.toml");
+    let task = base.replace(
+        "../robots/pointfoot/robot.toml",
+        &robot.display().to_string(),
+    );
+    let good = dir.join("good.toml");
+    std::fs::write(
+        &good,
+        format!("{task}\n[selection.obs]\ngt_survival = 0.1\nterrain_level = 0.5\n"),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let args = [
+        "train",
+        "--task",
+        good.to_str().unwrap(),
+        "--iterations",
+        "3",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(o.status.success() && t.contains("selection score"), "{t}");
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("selection.json")).unwrap()).unwrap();
+    let m = &s["metrics"];
+    let expected = s["e_train"].as_f64().unwrap()
+        + 0.1 * m["gt_survival"].as_f64().unwrap()
+        + 0.5 * m["terrain_level"].as_f64().unwrap();
+    assert!(
+        (s["score"].as_f64().unwrap() - expected).abs() < 1e-12,
+        "{s}"
+    );
+    assert!(
+        m["tracking_lin_vel"].is_f64(),
+        "every reward term is a metric: {s}"
+    );
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        format!("{task}\n[selection.obs]\nfeet_heigth = 1.0\n"),
+    )
+    .unwrap();
+    let o = anybipe(&[
+        "train",
+        "--task",
+        bad.to_str().unwrap(),
+        "--iterations",
+        "1",
+        "--envs",
+        "2",
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("bad.toml") && t.contains("selection.obs.feet_heigth"),
+        "{t}"
+    );
+}

@@ -316,7 +316,10 @@ mod tests {
         files.sort();
         let mut embedded: Vec<String> = STATE_SOURCES.iter().map(|(n, _)| n.to_string()).collect();
         embedded.sort();
-        assert_eq!(files, embedded, "add new files of anybipe-state to STATE_SOURCES");
+        assert_eq!(
+            files, embedded,
+            "add new files of anybipe-state to STATE_SOURCES"
+        );
     }
 
     #[test]

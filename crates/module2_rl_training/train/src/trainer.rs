@@ -10,6 +10,7 @@ use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
 use crate::reference::ReferencePolicy;
 use crate::tensorboard::EventWriter;
 use anybipe_rewards::monitor;
+use anybipe_rewards::reflection::{Reflection, Sample, sample_iterations};
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
 use std::collections::VecDeque;
@@ -19,6 +20,8 @@ use std::time::Instant;
 
 /// Episodes kept for the rolling means of the logs (rsl_rl keeps 100).
 const WINDOW: usize = 100;
+/// The run folder's reward reflection (ten samples of every term over the run), kept up to date.
+pub const REFLECTION_FILE: &str = "reward_reflection.json";
 
 /// How to run.
 #[derive(Debug, Clone, Default)]
@@ -67,6 +70,8 @@ pub struct Summary {
     pub final_log: IterationLog,
     pub checkpoint: Option<PathBuf>,
     pub onnx: Option<PathBuf>,
+    /// The reward reflection: ten samples of every term and monitor term over the run.
+    pub reflection: Reflection,
 }
 
 /// A training run in progress.
@@ -89,6 +94,9 @@ pub struct Trainer {
     recent_lengths: VecDeque<f32>,
     recent_success: VecDeque<f32>,
     par: Par,
+    reflection: Reflection,
+    /// Per-second episode means of the terms and monitor terms of the last iteration that ended episodes.
+    last_means: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 fn onnx_activation(a: crate::nn::Activation) -> OnnxActivation {
@@ -184,6 +192,11 @@ impl Trainer {
             recent_lengths: VecDeque::new(),
             recent_success: VecDeque::new(),
             par,
+            reflection: Reflection::new(
+                env.term_names().to_vec(),
+                monitor::NAMES.iter().map(|n| n.to_string()).collect(),
+            ),
+            last_means: None,
             env,
             cfg,
             opts,
@@ -267,6 +280,7 @@ impl Trainer {
         let onnx = self.opts.out_dir.join("policy.onnx");
         self.export_onnx(&onnx)?;
         summary.onnx = Some(onnx);
+        summary.reflection = self.reflection.clone();
         Ok(summary)
     }
 
@@ -425,7 +439,41 @@ impl Trainer {
             terrain_level: self.env.mean_terrain_level(),
         };
         self.write_logs(&log, &finished_sums, &finished_monitor, finished)?;
+        if finished > 0 {
+            let per_s = |v: &[f64]| {
+                v.iter()
+                    .map(|s| s / finished as f64 / episode_s as f64)
+                    .collect()
+            };
+            self.last_means = Some((per_s(&finished_sums), per_s(&finished_monitor)));
+        }
+        self.sample_reflection(&log)?;
         Ok(log)
+    }
+
+    /// At the reflection's sampling iterations, records the latest episode means and rewrites the file.
+    fn sample_reflection(&mut self, log: &IterationLog) -> Result<(), TrainError> {
+        if !sample_iterations(self.cfg.max_iterations).contains(&self.iteration) {
+            return Ok(());
+        }
+        let Some((terms, monitor)) = self.last_means.clone() else {
+            return Ok(());
+        };
+        self.reflection.samples.push(Sample {
+            iteration: self.iteration,
+            terms,
+            monitor,
+            terrain_level: log.terrain_level,
+            episode_length_s: f64::from(log.mean_episode_length) * self.env.task().policy_dt(),
+        });
+        let path = self.opts.out_dir.join(REFLECTION_FILE);
+        let json = serde_json::to_vec_pretty(&self.reflection).expect("reflection serialises");
+        anybipe_sim::codec::write_atomic(&path, &json).map_err(|e| TrainError::io(&path, e))
+    }
+
+    /// The reward reflection so far (samples of every term's episode mean over the run).
+    pub fn reflection(&self) -> &Reflection {
+        &self.reflection
     }
 
     fn write_logs(
@@ -517,6 +565,19 @@ impl Trainer {
         self.recent_returns = ck.recent_returns.into();
         self.recent_lengths = ck.recent_lengths.into();
         self.recent_success = ck.recent_success.into();
+        // The reflection file may run ahead of an older checkpoint: keep what the checkpoint reached.
+        let file = self.opts.out_dir.join(REFLECTION_FILE);
+        if let Ok(bytes) = std::fs::read(&file) {
+            let mut r: Reflection =
+                serde_json::from_slice(&bytes).map_err(|e| TrainError::Config {
+                    path: file.clone(),
+                    message: format!("unreadable reward reflection: {e}"),
+                })?;
+            if r.term_names == self.reflection.term_names {
+                r.samples.retain(|s| s.iteration <= self.iteration);
+                self.reflection = r;
+            }
+        }
         Ok(())
     }
 

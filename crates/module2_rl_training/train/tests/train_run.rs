@@ -52,6 +52,25 @@ fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
         "bit-identical to the uninterrupted run"
     );
     assert!(dir.join("model_4.ckpt").exists() && dir.join("policy.onnx").exists());
+    // The reward reflection (sampled at iterations 1..=4 of this 4-iteration run, where episodes
+    // had ended: none has after the first) survives the resume.
+    let its: Vec<usize> = whole
+        .reflection()
+        .samples
+        .iter()
+        .map(|s| s.iteration)
+        .collect();
+    assert_eq!(its, [2, 3, 4]);
+    assert_eq!(
+        whole.reflection().samples[0].terms.len(),
+        whole.env.term_names().len()
+    );
+    assert_eq!(resumed.reflection(), whole.reflection());
+    let file: anybipe_rewards::reflection::Reflection = serde_json::from_slice(
+        &std::fs::read(dir.join(anybipe_train::trainer::REFLECTION_FILE)).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(&file, whole.reflection());
     // A new run into a folder that holds one is refused, so nothing is overwritten.
     let again = Trainer::new(
         small_env(""),

@@ -43,6 +43,9 @@ pub struct TaskConfig {
     /// Training settings, owned and checked by the training module (`anybipe-train`).
     #[serde(default)]
     pub train: Option<toml::Table>,
+    /// Selection-score weights, owned and checked by the reward module (`anybipe-rewards`).
+    #[serde(default)]
+    pub selection: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,
