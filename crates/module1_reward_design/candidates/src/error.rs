@@ -35,9 +35,15 @@ pub enum CandidateError {
         /// What is wrong.
         message: String,
     },
-    /// The environment for the smoke check could not be built.
+    /// The environment for the smoke check could not be built (boxed: it is large).
     #[error(transparent)]
-    Sim(#[from] anybipe_sim::SimError),
+    Sim(Box<anybipe_sim::SimError>),
+}
+
+impl From<anybipe_sim::SimError> for CandidateError {
+    fn from(e: anybipe_sim::SimError) -> Self {
+        Self::Sim(Box::new(e))
+    }
 }
 
 impl CandidateError {

@@ -92,7 +92,15 @@ struct Acc {
 struct Recording {
     inner: Arc<dyn RewardFn>,
     names: Vec<String>,
-    acc: Mutex<(Vec<Acc>, usize, Option<(Category, String)>)>,
+    tally: Mutex<Tally>,
+}
+
+/// Per-term accumulators, evaluations so far, and the problem that stopped the rollout.
+#[derive(Clone, Default)]
+struct Tally {
+    acc: Vec<Acc>,
+    evaluations: usize,
+    problem: Option<(Category, String)>,
 }
 
 impl RewardFn for Recording {
@@ -102,10 +110,14 @@ impl RewardFn for Recording {
 
     fn evaluate(&self, state: &State, out: &mut [f32]) {
         self.inner.evaluate(state, out);
-        let Ok(mut guard) = self.acc.lock() else {
+        let Ok(mut guard) = self.tally.lock() else {
             return;
         };
-        let (acc, evaluations, problem) = &mut *guard;
+        let Tally {
+            acc,
+            evaluations,
+            problem,
+        } = &mut *guard;
         *evaluations += 1;
         if problem.is_some() {
             return;
@@ -157,7 +169,11 @@ pub fn smoke_check(
     let recording = Arc::new(Recording {
         inner: reward,
         names: names.clone(),
-        acc: Mutex::new((vec![empty; names.len()], 0, None)),
+        tally: Mutex::new(Tally {
+            acc: vec![empty; names.len()],
+            evaluations: 0,
+            problem: None,
+        }),
     });
     env.set_reward(Some(recording.clone()));
     let mut rng = Rng::new(settings.seed, 7);
@@ -165,12 +181,20 @@ pub fn smoke_check(
     for _ in 0..settings.steps {
         let actions = rng.uniform_vec(n_actions, -1.0, 1.0);
         env.step(&actions);
-        if recording.acc.lock().map_or(true, |g| g.2.is_some()) {
+        if recording.tally.lock().map_or(true, |t| t.problem.is_some()) {
             break;
         }
     }
     env.set_reward(None);
-    let (acc, evaluations, problem) = recording.acc.lock().map(|g| g.clone()).unwrap_or_default();
+    let Tally {
+        acc,
+        evaluations,
+        problem,
+    } = recording
+        .tally
+        .lock()
+        .map(|t| t.clone())
+        .unwrap_or_default();
     let terms: Vec<TermStats> = names
         .iter()
         .zip(&acc)
