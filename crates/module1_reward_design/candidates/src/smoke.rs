@@ -236,7 +236,7 @@ fn warnings(terms: &[TermStats]) -> Vec<Warning> {
                 kind: "constant".into(),
                 message: format!(
                     "term `{}` was {} at every step: a constant only shifts the reward; keep it only as a deliberate alive bonus, otherwise rewrite or drop it",
-                    t.name, t.mean
+                    t.name, t.mean as f32
                 ),
             });
         }
