@@ -9,7 +9,11 @@
 //! Both loops run inside their thread pool, as a trainer does. Figures are medians over
 //! interleaved rounds. The bar: overhead under 15 %.
 //!
-//! Run: `cargo bench -p anybipe-sim --bench env_step [envs] [steps per round] [rounds]`.
+//! `idle` is the share of the threads' wall time spent outside the envs' own work (waiting for
+//! each other, the serial part of a step).
+//!
+//! Run: `cargo bench -p anybipe-sim --bench env_step [envs] [steps per round] [rounds]`
+//! (`BENCH_TASK=pointfoot_rough` for one task).
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use mujoco_rs::prelude::*;
 use rayon::prelude::*;
@@ -62,10 +66,12 @@ fn init(env: &LocomotionEnv, d: &mut Data) {
     }
 }
 
-/// Returns (env-steps/s, env-steps/s the physics alone would allow at this thread count).
-fn env_round(env: &mut LocomotionEnv, steps: usize, threads: usize) -> (f64, f64) {
+/// Returns (env-steps/s, env-steps/s the physics alone would allow at this thread count, share of
+/// the threads' wall time spent outside the envs' own work: waiting and the serial part).
+fn env_round(env: &mut LocomotionEnv, steps: usize, threads: usize) -> (f64, f64, f64) {
     let actions = vec![0.0f32; env.num_envs() * env.num_actions()];
     let physics0 = env.physics_seconds();
+    let busy0 = env.busy_seconds();
     let pool = env.pool();
     let start = Instant::now();
     pool.install(|| {
@@ -75,8 +81,9 @@ fn env_round(env: &mut LocomotionEnv, steps: usize, threads: usize) -> (f64, f64
     });
     let wall = start.elapsed().as_secs_f64();
     let physics = (env.physics_seconds() - physics0) / threads as f64;
+    let idle = 1.0 - (env.busy_seconds() - busy0) / (wall * threads as f64);
     let n = (steps * env.num_envs()) as f64;
-    (n / wall, n / physics)
+    (n / wall, n / physics, idle)
 }
 
 fn main() {
@@ -92,8 +99,8 @@ fn main() {
         "envs {envs}, {steps} env-steps per round, median of {rounds} interleaved rounds; rewards off"
     );
     println!(
-        "{:<16} {:>3} {:>11} {:>11} {:>8} {:>15} {:>9}",
-        "task", "thr", "raw step/s", "env step/s", "env/raw", "env physics/s", "overhead"
+        "{:<16} {:>3} {:>11} {:>11} {:>8} {:>15} {:>9} {:>6}",
+        "task", "thr", "raw step/s", "env step/s", "env/raw", "env physics/s", "overhead", "idle"
     );
     for task in [
         "pointfoot_flat",
@@ -102,6 +109,9 @@ fn main() {
         "pointfoot_rough",
     ] {
         for threads in [1, 2] {
+            if std::env::var("BENCH_TASK").is_ok_and(|only| only != task) {
+                continue;
+            }
             let (mut t, r) =
                 TaskConfig::load(&root.join(format!("{task}.toml"))).expect("shipped task");
             t.env.num_envs = envs;
@@ -117,21 +127,23 @@ fn main() {
             datas.iter_mut().for_each(|d| init(&env, d));
             raw_round(&env, &mut datas, &pool, steps / 5 + 1);
             env_round(&mut env, steps / 5 + 1, threads);
-            let (mut raws, mut fulls, mut overheads, mut physics) =
-                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let (mut raws, mut fulls, mut overheads, mut physics, mut idles) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for _ in 0..rounds {
                 raws.push(raw_round(&env, &mut datas, &pool, steps));
-                let (rate, phys) = env_round(&mut env, steps, threads);
+                let (rate, phys, idle) = env_round(&mut env, steps, threads);
+                idles.push(idle);
                 fulls.push(rate);
                 physics.push(phys);
                 overheads.push(phys / rate - 1.0);
             }
             let (r, f) = (median(raws), median(fulls));
             println!(
-                "{task:<16} {threads:>3} {r:>11.0} {f:>11.0} {:>8.3} {:>15.0} {:>8.1}%",
+                "{task:<16} {threads:>3} {r:>11.0} {f:>11.0} {:>8.3} {:>15.0} {:>8.1}% {:>5.1}%",
                 f / r,
                 median(physics),
-                median(overheads) * 100.0
+                median(overheads) * 100.0,
+                median(idles) * 100.0
             );
         }
     }

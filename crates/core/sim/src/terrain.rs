@@ -185,8 +185,12 @@ impl Terrain {
         if self.kind == TerrainKind::Flat {
             return 0.0;
         }
-        let fx = (x * self.inv_scale) as f32;
-        let fy = (y * self.inv_scale) as f32;
+        self.height_at_grid((x * self.inv_scale) as f32, (y * self.inv_scale) as f32) as f64
+    }
+
+    /// Bilinear height at grid coordinates (in samples); 0 outside the grid.
+    #[inline(always)]
+    fn height_at_grid(&self, fx: f32, fy: f32) -> f32 {
         if !(fx >= 0.0 && fy >= 0.0 && fx < self.last_x && fy < self.last_y) {
             return 0.0;
         }
@@ -197,19 +201,27 @@ impl Terrain {
         let h = &self.heights[i..i + self.nx + 2];
         let h0 = h[0] + (h[1] - h[0]) * tx;
         let h1 = h[self.nx] + (h[self.nx + 1] - h[self.nx]) * tx;
-        (h0 + (h1 - h0) * ty) as f64
+        h0 + (h1 - h0) * ty
     }
 
     /// Heights at a grid of points given in a frame at (x, y) rotated by `yaw` (the base's yaw
     /// frame), row by row of `xs`: `out[i * ys.len() + j]` is the height at offset (xs[i], ys[j]).
+    /// The points form a rotated regular grid, so they are stepped in grid coordinates (f32, like
+    /// the lookups) instead of each being transformed from world coordinates.
     pub fn sample_grid(&self, x: f64, y: f64, yaw: f64, xs: &[f64], ys: &[f64], out: &mut [f32]) {
+        if self.kind == TerrainKind::Flat {
+            out.fill(0.0);
+            return;
+        }
         let (s, c) = yaw.sin_cos();
-        let mut k = 0;
-        for &px in xs {
-            let (ax, ay) = (x + c * px, y + s * px);
-            for &py in ys {
-                out[k] = self.height_at(ax - s * py, ay + c * py) as f32;
-                k += 1;
+        let k = self.inv_scale;
+        let (ck, sk) = ((c * k) as f32, (s * k) as f32);
+        for (row, &px) in out.chunks_mut(ys.len().max(1)).zip(xs) {
+            let ax = ((x + c * px) * k) as f32;
+            let ay = ((y + s * px) * k) as f32;
+            for (o, &py) in row.iter_mut().zip(ys) {
+                let py = py as f32;
+                *o = self.height_at_grid(ax - sk * py, ay + ck * py);
             }
         }
     }
@@ -411,6 +423,23 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn sample_grid_matches_pointwise_lookups(x in 0.0f64..30.0, y in 0.0f64..40.0, yaw in -4.0f64..4.0) {
+            let t = Terrain::new(&grid_cfg());
+            let xs: Vec<f64> = (0..17).map(|i| -0.8 + 0.1 * i as f64).collect();
+            let ys: Vec<f64> = (0..11).map(|j| -0.5 + 0.1 * j as f64).collect();
+            let mut out = vec![0.0f32; xs.len() * ys.len()];
+            t.sample_grid(x, y, yaw, &xs, &ys, &mut out);
+            let (s, c) = yaw.sin_cos();
+            for (i, px) in xs.iter().enumerate() {
+                for (j, py) in ys.iter().enumerate() {
+                    let z = t.height_at(x + c * px - s * py, y + s * px + c * py);
+                    // Same lookup, grid coordinates rounded differently: at most a 1e-4-sample shift.
+                    prop_assert!((out[i * ys.len() + j] as f64 - z).abs() < 2e-3, "{} vs {}", out[i * ys.len() + j], z);
+                }
+            }
+        }
+
         #[test]
         fn bilinear_lookup_stays_within_neighbour_samples(x in -3.0f64..30.0, y in -3.0f64..40.0) {
             let t = Terrain::new(&grid_cfg());

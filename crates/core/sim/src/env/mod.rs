@@ -246,9 +246,11 @@ impl LocomotionEnv {
         let shared = &self.shared;
         // Each env writes its observations straight into its rows of the output, in the parallel part.
         let work = |((slot, a), (o, p)): ((&mut Slot, &[f32]), (&mut [f32], &mut [f32]))| {
+            let t0 = std::time::Instant::now();
             slot.step(shared, a);
             o.copy_from_slice(&slot.obs);
             p.copy_from_slice(&slot.privileged);
+            slot.busy_ns += t0.elapsed().as_nanos() as u64;
         };
         if self.pool.current_num_threads() == 1 {
             // On one thread, step here: handing the work to a pool thread costs two thread wake-ups
@@ -265,6 +267,9 @@ impl LocomotionEnv {
                     .par_iter_mut()
                     .zip(actions.par_chunks(na))
                     .zip(obs.par_chunks_mut(no).zip(privileged.par_chunks_mut(np)))
+                    // One env per task: envs differ in cost (resets, contacts, terrain tiles), and
+                    // without this rayon's coarse halves leave one thread waiting for the other.
+                    .with_max_len(1)
                     .for_each(work);
             });
         }
@@ -372,6 +377,12 @@ impl LocomotionEnv {
     /// Against wall time this gives the physics share of stepping (the rest is env overhead).
     pub fn physics_seconds(&self) -> f64 {
         self.slots.iter().map(|s| s.physics_ns).sum::<u64>() as f64 * 1e-9
+    }
+
+    /// CPU seconds spent in the envs' own work (physics, bookkeeping, observations), summed over
+    /// envs. Wall time times threads minus this is what parallel stepping lost to waiting.
+    pub fn busy_seconds(&self) -> f64 {
+        self.slots.iter().map(|s| s.busy_ns).sum::<u64>() as f64 * 1e-9
     }
 
     /// CPU seconds spent evaluating reward terms, summed over envs.

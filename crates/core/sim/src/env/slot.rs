@@ -87,6 +87,8 @@ pub(crate) struct Slot {
     pub physics_ns: u64,
     /// Time spent evaluating the reward terms (ns).
     pub reward_ns: u64,
+    /// Time spent in this env's share of `LocomotionEnv::step` (ns): physics, bookkeeping, observation.
+    pub busy_ns: u64,
     /// Scratch for the height samples of the critic observation.
     heights: Vec<f32>,
 }
@@ -131,6 +133,7 @@ impl Slot {
             swing_peak: vec![0.0; r.feet.len()],
             physics_ns: 0,
             reward_ns: 0,
+            busy_ns: 0,
             heights: vec![
                 0.0;
                 shared.task.observations.measured_points_x.len()
