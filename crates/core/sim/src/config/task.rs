@@ -46,6 +46,9 @@ pub struct TaskConfig {
     /// Selection-score weights, owned and checked by the reward module (`anybipe-rewards`).
     #[serde(default)]
     pub selection: Option<toml::Table>,
+    /// LLM provider settings, owned and checked by the LLM module (`anybipe-llm`).
+    #[serde(default)]
+    pub llm: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,

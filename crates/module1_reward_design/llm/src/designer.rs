@@ -1,0 +1,443 @@
+//! The offline designer: the embedded default when no LLM is configured. It proposes K
+//! candidates per iteration by mutating the best candidate so far: every term's scale moves in
+//! log space, guided by the reward reflection (a term that dominates the others is scaled down, a
+//! term that stayed flat over training is rescaled or dropped), and terms are added from a library
+//! (the shipped reference rewards and penalties built from the state catalog) or dropped. It writes
+//! Rust reward files in the candidate form, which go through the same validation as an LLM's.
+//! Every file it writes says that no LLM was involved.
+use anybipe_rewards::reflection::Reflection;
+use quote::format_ident;
+use std::collections::{BTreeMap, BTreeSet};
+use syn::visit::Visit;
+use syn::visit_mut::VisitMut;
+
+/// First line of every file the designer writes.
+pub const HEADER: &str = "//! Written by anybipe's offline designer (no LLM was used): a mutation of the best reward so far.";
+/// Prefix of the scale constants the designer puts in front of every term.
+const SCALE_PREFIX: &str = "SCALE_";
+/// Suffix of a term's unscaled body.
+const BODY_SUFFIX: &str = "_unscaled";
+/// Standard deviation of a scale's log-space step.
+const LOG_STEP: f64 = 0.4;
+/// A term whose mean magnitude exceeds the median of the others by this is scaled down.
+const DOMINANT: f64 = 30.0;
+/// A term whose sampled range stays within this share of its mean magnitude counts as flat.
+const FLAT: f64 = 0.02;
+
+/// Why a template cannot be mutated.
+#[derive(Debug, thiserror::Error)]
+#[error("the designer's template does not parse: {0}")]
+pub struct DesignError(String);
+
+/// A term of the library: its name and the items it needs (already renamed apart).
+#[derive(Debug, Clone)]
+struct LibraryTerm {
+    name: String,
+    items: Vec<syn::Item>,
+}
+
+/// splitmix64: small, seeded, good enough for choosing mutations.
+#[derive(Debug, Clone)]
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.unit().max(1e-12), self.unit());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// The offline designer.
+pub struct Designer {
+    rng: Rng,
+    library: Vec<LibraryTerm>,
+}
+
+fn is_term(f: &syn::ItemFn) -> bool {
+    matches!(f.vis, syn::Visibility::Public(_))
+}
+
+/// Idents used anywhere in an item.
+fn idents(item: &syn::Item) -> BTreeSet<String> {
+    struct Collect(BTreeSet<String>);
+    impl<'a> Visit<'a> for Collect {
+        fn visit_ident(&mut self, i: &'a proc_macro2::Ident) {
+            self.0.insert(i.to_string());
+        }
+    }
+    let mut c = Collect(BTreeSet::new());
+    c.visit_item(item);
+    c.0
+}
+
+fn item_name(item: &syn::Item) -> Option<String> {
+    match item {
+        syn::Item::Fn(f) => Some(f.sig.ident.to_string()),
+        syn::Item::Const(c) => Some(c.ident.to_string()),
+        syn::Item::Struct(s) => Some(s.ident.to_string()),
+        syn::Item::Enum(e) => Some(e.ident.to_string()),
+        _ => None,
+    }
+}
+
+struct Rename<'a>(&'a BTreeMap<String, String>);
+
+impl VisitMut for Rename<'_> {
+    fn visit_ident_mut(&mut self, i: &mut proc_macro2::Ident) {
+        if let Some(new) = self.0.get(&i.to_string()) {
+            *i = proc_macro2::Ident::new(new, i.span());
+        }
+    }
+}
+
+/// The library terms of one reward file: each term with the private items it reaches, the
+/// private items renamed with `prefix` so that terms of several files can live in one.
+fn library_of(prefix: &str, src: &str) -> Vec<LibraryTerm> {
+    let Ok(file) = syn::parse_file(src) else {
+        return Vec::new();
+    };
+    let private: BTreeMap<String, &syn::Item> = file
+        .items
+        .iter()
+        .filter(|i| !matches!(i, syn::Item::Fn(f) if is_term(f)) && !matches!(i, syn::Item::Use(_)))
+        .filter_map(|i| item_name(i).map(|n| (n, i)))
+        .collect();
+    let renames: BTreeMap<String, String> = private
+        .keys()
+        .map(|n| {
+            let new = if n.chars().next().is_some_and(char::is_uppercase) {
+                format!("{}_{n}", prefix.to_uppercase())
+            } else {
+                format!("{prefix}_{n}")
+            };
+            (n.clone(), new)
+        })
+        .collect();
+    let mut out = Vec::new();
+    for item in &file.items {
+        let syn::Item::Fn(f) = item else { continue };
+        if !is_term(f) {
+            continue;
+        }
+        // The private items this term reaches, transitively.
+        let mut needed: BTreeSet<String> = BTreeSet::new();
+        let mut frontier: Vec<BTreeSet<String>> = vec![idents(item)];
+        while let Some(ids) = frontier.pop() {
+            for id in ids {
+                if let Some(dep) = private.get(&id)
+                    && needed.insert(id.clone())
+                {
+                    frontier.push(idents(dep));
+                }
+            }
+        }
+        let mut items: Vec<syn::Item> = private
+            .iter()
+            .filter(|(n, _)| needed.contains(*n))
+            .map(|(_, i)| (*i).clone())
+            .collect();
+        items.push(item.clone());
+        for i in &mut items {
+            Rename(&renames).visit_item_mut(i);
+        }
+        out.push(LibraryTerm {
+            name: f.sig.ident.to_string(),
+            items,
+        });
+    }
+    out
+}
+
+/// Penalties built from the state catalog's joint and base fields.
+const CATALOG_TERMS: &str = r#"
+use anybipe_state::State;
+/// Small joint velocities.
+pub fn dof_vel_l2(s: &State) -> f32 {
+    -1e-3 * s.dof_vel.iter().map(|v| v * v).sum::<f32>()
+}
+/// Small joint accelerations.
+pub fn dof_acc_l2(s: &State) -> f32 {
+    -2.5e-7 * s.dof_acc.iter().map(|v| v * v).sum::<f32>()
+}
+/// Small torques.
+pub fn torques_l2(s: &State) -> f32 {
+    -1e-5 * s.torques.iter().map(|v| v * v).sum::<f32>()
+}
+/// Smooth actions.
+pub fn action_rate_l2(s: &State) -> f32 {
+    -0.01 * s.actions.iter().zip(&s.last_actions).map(|(a, b)| (a - b) * (a - b)).sum::<f32>()
+}
+/// No bouncing.
+pub fn base_lin_vel_z_l2(s: &State) -> f32 {
+    -2.0 * s.base_lin_vel[2] * s.base_lin_vel[2]
+}
+/// No rolling or pitching.
+pub fn base_ang_vel_xy_l2(s: &State) -> f32 {
+    -0.05 * (s.base_ang_vel[0] * s.base_ang_vel[0] + s.base_ang_vel[1] * s.base_ang_vel[1])
+}
+/// A level base.
+pub fn projected_gravity_xy_l2(s: &State) -> f32 {
+    -1.0 * (s.projected_gravity[0] * s.projected_gravity[0] + s.projected_gravity[1] * s.projected_gravity[1])
+}
+"#;
+
+/// A candidate in the designer's normal form: per term a scale and an unscaled body.
+struct Form {
+    /// Items that are neither terms, scales nor bodies (helpers, consts, uses).
+    support: Vec<syn::Item>,
+    /// (term name, scale, unscaled body as an item named `<term>_unscaled`).
+    terms: Vec<(String, f64, syn::Item)>,
+}
+
+fn scale_of(file: &syn::File, term: &str) -> Option<f64> {
+    let want = format!("{SCALE_PREFIX}{}", term.to_uppercase());
+    file.items.iter().find_map(|i| match i {
+        syn::Item::Const(c) if c.ident == want => match &*c.expr {
+            syn::Expr::Lit(syn::ExprLit {
+                lit: syn::Lit::Float(f),
+                ..
+            }) => f.base10_parse().ok(),
+            syn::Expr::Unary(syn::ExprUnary {
+                op: syn::UnOp::Neg(_),
+                expr,
+                ..
+            }) => match &**expr {
+                syn::Expr::Lit(syn::ExprLit {
+                    lit: syn::Lit::Float(f),
+                    ..
+                }) => f.base10_parse::<f64>().ok().map(|v| -v),
+                _ => None,
+            },
+            _ => None,
+        },
+        _ => None,
+    })
+}
+
+impl Form {
+    /// Reads a candidate: a designer file keeps its scales, any other file gets scale 1 per term.
+    fn parse(src: &str) -> Result<Self, DesignError> {
+        let file = syn::parse_file(src).map_err(|e| DesignError(e.to_string()))?;
+        let term_names: Vec<String> = file
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                syn::Item::Fn(f) if is_term(f) => Some(f.sig.ident.to_string()),
+                _ => None,
+            })
+            .collect();
+        let mut terms = Vec::new();
+        let mut support = Vec::new();
+        let bodies: BTreeMap<String, syn::Item> = file
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                syn::Item::Fn(f)
+                    if f.sig.ident.to_string().ends_with(BODY_SUFFIX) && !is_term(f) =>
+                {
+                    Some((f.sig.ident.to_string(), i.clone()))
+                }
+                _ => None,
+            })
+            .collect();
+        for item in &file.items {
+            match item {
+                syn::Item::Fn(f) if is_term(f) => {
+                    let name = f.sig.ident.to_string();
+                    let body_name = format!("{name}{BODY_SUFFIX}");
+                    match (scale_of(&file, &name), bodies.get(&body_name)) {
+                        (Some(scale), Some(body)) => terms.push((name, scale, body.clone())),
+                        _ => {
+                            let mut body = f.clone();
+                            body.vis = syn::Visibility::Inherited;
+                            body.sig.ident = format_ident!("{}", body_name);
+                            terms.push((name, 1.0, syn::Item::Fn(body)));
+                        }
+                    }
+                }
+                syn::Item::Fn(f) if bodies.contains_key(&f.sig.ident.to_string()) => {}
+                syn::Item::Const(c)
+                    if c.ident
+                        .to_string()
+                        .strip_prefix(SCALE_PREFIX)
+                        .is_some_and(|t| term_names.iter().any(|n| n.to_uppercase() == t)) => {}
+                syn::Item::Use(_) => {}
+                _ => support.push(item.clone()),
+            }
+        }
+        Ok(Self { support, terms })
+    }
+
+    fn render(&self, note: &str) -> String {
+        let mut items: Vec<syn::Item> = vec![syn::parse_quote!(
+            use anybipe_state::State;
+        )];
+        items.extend(self.support.iter().cloned());
+        for (name, scale, body) in &self.terms {
+            let scale_ident = format_ident!("{}{}", SCALE_PREFIX, name.to_uppercase());
+            let body_ident = format_ident!("{}{}", name, BODY_SUFFIX);
+            let term_ident = format_ident!("{}", name);
+            let lit = syn::LitFloat::new(
+                &format!("{:e}", *scale as f32),
+                proc_macro2::Span::call_site(),
+            );
+            items.push(syn::parse_quote!(const #scale_ident: f32 = #lit;));
+            items.push(body.clone());
+            items.push(syn::parse_quote!(
+                pub fn #term_ident(s: &State) -> f32 {
+                    #scale_ident * #body_ident(s)
+                }
+            ));
+        }
+        let file = syn::File {
+            shebang: None,
+            attrs: Vec::new(),
+            items,
+        };
+        format!("{HEADER}\n//! {note}\n{}", prettyplease::unparse(&file))
+    }
+}
+
+impl Designer {
+    /// A designer whose library holds the terms of the given reward sources (name, text) and the
+    /// catalog penalties.
+    pub fn new(seed: u64, references: &[(&str, &str)]) -> Self {
+        let mut library = library_of("catalog", CATALOG_TERMS);
+        for (name, src) in references {
+            library.extend(library_of(name, src));
+        }
+        Self {
+            rng: Rng(seed),
+            library,
+        }
+    }
+
+    /// Proposes `k` candidates from `template` (the best candidate so far), guided by its reward
+    /// reflection when there is one.
+    pub fn propose(
+        &mut self,
+        template: &str,
+        guidance: Option<&Reflection>,
+        k: usize,
+    ) -> Result<Vec<String>, DesignError> {
+        let base = Form::parse(template)?;
+        let hints = guidance.map(hints).unwrap_or_default();
+        let mut out = Vec::with_capacity(k);
+        for _ in 0..k {
+            let mut form = Form {
+                support: base.support.clone(),
+                terms: base.terms.clone(),
+            };
+            let mut notes: Vec<String> = Vec::new();
+            let mut dropped: Vec<String> = Vec::new();
+            for (name, scale, _) in form.terms.iter_mut() {
+                let factor = match hints.get(name.as_str()) {
+                    Some(Hint::Dominant) => {
+                        notes.push(format!("{name} dominated: scaled down"));
+                        0.1
+                    }
+                    Some(Hint::Flat) if self.rng.unit() < 0.5 => {
+                        dropped.push(name.clone());
+                        1.0
+                    }
+                    Some(Hint::Flat) => {
+                        notes.push(format!("{name} was flat: rescaled"));
+                        3.0
+                    }
+                    None => 1.0,
+                };
+                *scale *= factor * (LOG_STEP * self.rng.normal()).exp();
+            }
+            if form.terms.len() - dropped.len() > 2 && self.rng.unit() < 0.2 {
+                let i = self.rng.below(form.terms.len());
+                dropped.push(form.terms[i].0.clone());
+            }
+            form.terms.retain(|(n, ..)| !dropped.contains(n));
+            for d in &dropped {
+                notes.push(format!("dropped {d}"));
+            }
+            if self.rng.unit() < 0.3 && !self.library.is_empty() {
+                let pick = self.library[self.rng.below(self.library.len())].clone();
+                if !form.terms.iter().any(|(n, ..)| *n == pick.name) {
+                    notes.push(format!("added {} from the library", pick.name));
+                    let (term, support) = pick.items.split_last().expect("a term at least");
+                    for s in support {
+                        let exists = form.support.iter().any(|i| item_name(i) == item_name(s));
+                        if !exists {
+                            form.support.push(s.clone());
+                        }
+                    }
+                    let syn::Item::Fn(f) = term else {
+                        unreachable!("the last item is the term")
+                    };
+                    let mut body = f.clone();
+                    body.vis = syn::Visibility::Inherited;
+                    body.sig.ident = format_ident!("{}{}", pick.name, BODY_SUFFIX);
+                    form.terms
+                        .push((pick.name.clone(), 1.0, syn::Item::Fn(body)));
+                }
+            }
+            let note = if notes.is_empty() {
+                "Scales moved in log space.".to_string()
+            } else {
+                format!("Scales moved in log space; {}.", notes.join("; "))
+            };
+            out.push(form.render(&note));
+        }
+        Ok(out)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Hint {
+    Dominant,
+    Flat,
+}
+
+/// Dominant and flat terms according to a reward reflection.
+fn hints(r: &Reflection) -> BTreeMap<&str, Hint> {
+    let stats: Vec<(&str, f64, f64)> = r
+        .term_names
+        .iter()
+        .filter_map(|n| {
+            let v = r.series(n)?;
+            if v.is_empty() {
+                return None;
+            }
+            let mean_abs = v.iter().map(|x| x.abs()).sum::<f64>() / v.len() as f64;
+            let range = v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - v.iter().copied().fold(f64::INFINITY, f64::min);
+            Some((n.as_str(), mean_abs, range))
+        })
+        .collect();
+    let mut out = BTreeMap::new();
+    for (i, (name, mean_abs, range)) in stats.iter().enumerate() {
+        let mut others: Vec<f64> = stats
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, s)| s.1)
+            .collect();
+        others.sort_by(f64::total_cmp);
+        let median = others.get(others.len() / 2).copied().unwrap_or(0.0);
+        if median > 0.0 && *mean_abs > DOMINANT * median {
+            out.insert(*name, Hint::Dominant);
+        } else if *range <= FLAT * mean_abs.max(1e-12) && r.samples.len() > 1 {
+            out.insert(*name, Hint::Flat);
+        }
+    }
+    out
+}
