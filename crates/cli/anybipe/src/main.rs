@@ -1,4 +1,5 @@
 //! The `anybipe` command line.
+mod design;
 mod reward;
 mod simulate;
 mod train;
@@ -23,6 +24,9 @@ enum Command {
     /// Train a policy with PPO (rsl_rl defaults) on a task and reward; writes checkpoints,
     /// TensorBoard logs and an ONNX policy to --out.
     Train(train::TrainArgs),
+    /// One round of LLM reward design on a task: prompts, K candidates from the LLM (or the offline
+    /// designer without one), extraction, validation, compilation, smoke check, one repair, SR.
+    Design(design::DesignArgs),
     /// Reward candidates: check a batch end to end (validate, compile, sandboxed smoke check),
     /// or print the reward form.
     #[command(subcommand)]
@@ -63,6 +67,7 @@ fn main() -> Result<()> {
         }
         Command::Check { task } => simulate::check(&task),
         Command::Reward(cmd) => reward::run(cmd),
+        Command::Design(args) => design::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),
     }
 }

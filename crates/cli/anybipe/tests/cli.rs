@@ -352,3 +352,88 @@ fn train_reports_the_selection_score_of_the_task_weights() {
         "{t}"
     );
 }
+
+#[test]
+fn design_asks_a_loopback_llm_extracts_repairs_and_replays() {
+    use anybipe_testserver::{Reply, Server, openai_body};
+    let good = "use anybipe_state::State;\n\npub fn tracking(s: &State) -> f32 {\n    let e = s.commands[0] - s.base_lin_vel[0];\n    (-(e * e) / 0.25).exp()\n}\n\npub fn upright(s: &State) -> f32 {\n    -(s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2))\n}\n";
+    let thinking = format!(
+        "<think>The robot must track x velocity.</think>\nHere is my reward:\n```rust\n{good}```"
+    );
+    let prose = "I would reward tracking and penalise tilt.".to_string();
+    let broken = format!(
+        "```rust\n{}```",
+        good.replace("s.base_lin_vel[0]", "s.base_vel[0]")
+    );
+    let fixed = format!("Fixed:\n```rust\n{good}```");
+    let server = Server::start(vec![
+        Reply::ok(openai_body(&[&thinking, &prose, &broken], 3000, 1500)),
+        Reply::ok(openai_body(&[&fixed], 3500, 500)),
+        Reply::ok(openai_body(&[&fixed], 3500, 500)),
+    ]);
+    let out = tmp("cli_design");
+    let args = [
+        "design",
+        "--llm",
+        "openai:test-model",
+        "--base-url",
+        server.url.as_str(),
+        "--k",
+        "3",
+        "--out",
+        out.as_str(),
+    ];
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("SR 0.33 before repair, 1.00 after (2 repair requests)"),
+        "{t}"
+    );
+    assert_eq!(
+        server.recorded().len(),
+        3,
+        "one request with n = 3, then two repairs"
+    );
+    let repair: serde_json::Value = serde_json::from_str(&server.recorded()[2].body).unwrap();
+    let last = repair["messages"].as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        last.contains("(compile)") && last.contains("E0609") && last.contains("`base_vel`"),
+        "the repair request carries rustc's feedback: {last}"
+    );
+    assert!(
+        Path::new(&out).join("prompts/system.md").exists()
+            && Path::new(&out).join("round.json").exists()
+    );
+    // The same round again is replayed from the run folder: nothing is asked twice.
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("SR 0.33 before repair, 1.00 after"),
+        "{t}"
+    );
+    assert_eq!(server.recorded().len(), 3);
+    assert!(t.contains("replayed from the cache"), "{t}");
+}
+
+#[test]
+fn design_without_an_llm_uses_the_offline_designer_and_says_so() {
+    let out = tmp("cli_design_offline");
+    let o = anybipe(&["design", "--k", "2", "--out", out.as_str()]);
+    let t = text(&o);
+    assert!(
+        o.status.success()
+            && t.contains("no LLM is used")
+            && t.contains("offline designer (no LLM): SR 1.00"),
+        "{t}"
+    );
+    let src =
+        std::fs::read_to_string(Path::new(&out).join("candidates/offline00/source.rs")).unwrap();
+    assert!(
+        src.starts_with("//! Written by anybipe's offline designer (no LLM was used)"),
+        "{src}"
+    );
+}

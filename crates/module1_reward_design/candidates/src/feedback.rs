@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Category {
+    /// The model's answer held no code at all.
+    NoCode,
     /// The text is not Rust (syn could not parse it).
     Syntax,
     /// A construct outside what a reward may use (unsafe, extern, macros, paths, attributes...).
@@ -41,6 +43,7 @@ impl Category {
     /// Short lower-case label for tables and logs.
     pub fn label(self) -> &'static str {
         match self {
+            Category::NoCode => "no_code",
             Category::Syntax => "syntax",
             Category::Forbidden => "forbidden",
             Category::Signature => "signature",

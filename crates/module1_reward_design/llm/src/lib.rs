@@ -7,6 +7,7 @@
 //!   token and cost ledger and the budget.
 //! - [`prompts`]: the system, task and feedback stages from templates (`prompts/*.md`).
 //! - [`designer`]: the offline designer (no LLM): mutations of the best candidate.
+//! - [`round`]: one round: K candidates, extraction, the checked batch, one repair, SR.
 //! - [`extract`]: reasoning stripped, the reward's code taken out of the answer.
 //!
 //! API keys are read from the environment variable the config names and only ever placed in an
@@ -19,6 +20,7 @@ pub mod extract;
 pub mod ledger;
 pub mod prompts;
 pub mod provider;
+pub mod round;
 
 pub use client::{Answer, LlmClient, Samples};
 pub use config::{LlmConfig, ProviderKind};

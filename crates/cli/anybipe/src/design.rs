@@ -1,0 +1,181 @@
+//! `anybipe design`: one round of Module 1 on a task: the prompts compiled from the task, K reward
+//! candidates from an LLM (or the offline designer when none is configured), their code extracted,
+//! validated, compiled and smoke-checked, failed LLM candidates repaired once.
+use anybipe_llm::designer::Designer;
+use anybipe_llm::prompts::{self, CodingReference, TaskContext, Templates};
+use anybipe_llm::round::{Source, run_round};
+use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
+use anybipe_sim::{LocomotionEnv, TaskConfig};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `anybipe design`.
+#[derive(clap::Args)]
+pub struct DesignArgs {
+    /// Task file; its [llm] section configures the model (absent: the offline designer).
+    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
+    task: PathBuf,
+    /// Round folder: compiled prompts, the LLM's requests and answers (replayed on a rerun),
+    /// one folder per candidate, round.json.
+    #[arg(long, default_value = "runs/design")]
+    out: PathBuf,
+    /// Model as <provider>:<model>, provider `openai` (any OpenAI-compatible server) or `anthropic`;
+    /// `offline` forces the offline designer. Overrides the task's [llm].
+    #[arg(long)]
+    llm: Option<String>,
+    /// Base URL of the server (overrides [llm] base_url).
+    #[arg(long)]
+    base_url: Option<String>,
+    /// Candidates (overrides [llm] k).
+    #[arg(long)]
+    k: Option<usize>,
+    /// Repair requests per failed candidate.
+    #[arg(long, default_value_t = 1)]
+    repairs: usize,
+    /// Seed of the offline designer.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn task_context(task: &TaskConfig, env: &LocomotionEnv) -> TaskContext {
+    let robot = env.robot();
+    let mass = env.variants().first().map_or(0.0, |v| v.total_mass);
+    let desc = if robot.robot.description.is_empty() {
+        robot.robot.name.clone()
+    } else {
+        robot.robot.description.clone()
+    };
+    TaskContext {
+        task_description: task.description.clone(),
+        robot_description: desc,
+        joint_names: robot.joints.iter().map(|j| j.name.clone()).collect(),
+        feet: robot.robot.feet.clone(),
+        base_height_target: robot.robot.nominal_base_height,
+        mass,
+        air_time: if task.observations.gait_clock {
+            task.observations.gait_period / 2.0
+        } else {
+            0.4
+        },
+        policy_dt: task.policy_dt(),
+        episode_length_s: task.env.episode_length_s,
+        selection: Vec::new(),
+    }
+}
+
+/// Runs `anybipe design`.
+pub fn run(args: DesignArgs) -> Result<()> {
+    let path = crate::simulate::resolve(&args.task);
+    let (mut task, robot) = TaskConfig::load(&path)?;
+    let mut cfg = LlmConfig::from_task(&path, task.llm.as_ref())?;
+    let mut use_llm = task.llm.is_some();
+    if let Some(spec) = &args.llm {
+        if spec == "offline" {
+            use_llm = false;
+        } else {
+            let (provider, model) = spec.split_once(':').with_context(|| {
+                format!("--llm {spec}: give <provider>:<model>, e.g. openai:gpt-4o")
+            })?;
+            cfg.provider = match provider {
+                "openai" => ProviderKind::Openai,
+                "anthropic" => ProviderKind::Anthropic,
+                other => bail!("--llm {spec}: unknown provider `{other}` (openai or anthropic)"),
+            };
+            cfg.model = model.to_string();
+            use_llm = true;
+        }
+    }
+    if let Some(url) = &args.base_url {
+        cfg.base_url = url.clone();
+    }
+    let k = args.k.unwrap_or(cfg.k);
+    task.env.num_envs = 1;
+    task.env.threads = 1;
+    let env = LocomotionEnv::new(task.clone(), robot.clone())?;
+    let templates = Templates::builtin();
+    let reference = match anybipe_rewards::reference::source_for_robot(&robot.name) {
+        Some(src) => CodingReference::OwnRobot(src.to_string()),
+        None => CodingReference::OtherRobot(
+            "pointfoot".into(),
+            anybipe_rewards::reference::source_for_robot("pointfoot")
+                .unwrap_or_default()
+                .to_string(),
+        ),
+    };
+    let system = prompts::system_prompt(&templates, anybipe_candidates::GUIDE, &reference)?;
+    let task_text = prompts::task_prompt(&templates, &task_context(&task, &env))?;
+    let prompt_dir = args.out.join("prompts");
+    std::fs::create_dir_all(&prompt_dir)
+        .with_context(|| format!("creating {}", prompt_dir.display()))?;
+    std::fs::write(prompt_dir.join("system.md"), &system)?;
+    std::fs::write(prompt_dir.join("task.md"), &task_text)?;
+    let messages = prompts::conversation(system, task_text, None);
+    let mut opts = anybipe_candidates::BatchOptions::new(
+        &args.out.join("candidates"),
+        &path,
+        crate::reward::worker_command()?,
+    );
+    opts.cpu_seconds = 20;
+    let client;
+    let mut designer;
+    let source = if use_llm {
+        client = LlmClient::new(
+            cfg,
+            path.parent().unwrap_or(Path::new(".")),
+            &args.out.join("llm"),
+        )?;
+        println!(
+            "asking {} at {} for {k} candidates",
+            client.config().model,
+            client.config().base_url()
+        );
+        Source::Llm(&client)
+    } else {
+        println!(
+            "no LLM configured: the offline designer proposes {k} candidates (no LLM is used)"
+        );
+        let refs: Vec<(&str, &str)> = ["pointfoot", "h1", "humanoid12"]
+            .into_iter()
+            .filter_map(|r| anybipe_rewards::reference::source_for_robot(r).map(|s| (r, s)))
+            .collect();
+        designer = Designer::new(args.seed, &refs);
+        let template = anybipe_rewards::reference::source_for_robot(&robot.name)
+            .context("the offline designer needs a reference reward of this robot to start from")?
+            .to_string();
+        Source::Offline {
+            designer: &mut designer,
+            template,
+            guidance: None,
+        }
+    };
+    let report = run_round(source, &messages, k, args.repairs, &opts)?;
+    for c in &report.candidates {
+        let first = c
+            .feedback
+            .lines()
+            .map(str::trim)
+            .find(|l| !l.is_empty())
+            .unwrap_or("");
+        println!(
+            "{:<14} {:<15} {:>3} terms  {}",
+            c.name,
+            c.category.label(),
+            c.terms.len(),
+            first.chars().take(90).collect::<String>()
+        );
+    }
+    let (before, after) = report.success_rates();
+    println!(
+        "{}: SR {:.2} before repair, {:.2} after ({} repair requests); {} of {k} runnable",
+        report.source, before, after, report.repairs, report.runnable_after
+    );
+    if let Some(l) = &report.ledger {
+        println!("LLM: {l}");
+    }
+    for e in &report.errors {
+        println!("request failed: {e}");
+    }
+    let json = serde_json::to_vec_pretty(&report)?;
+    anybipe_sim::codec::write_atomic(&args.out.join("round.json"), &json)?;
+    Ok(())
+}
