@@ -29,6 +29,15 @@ pub struct DesignArgs {
     /// Candidates (overrides [llm] k).
     #[arg(long)]
     k: Option<usize>,
+    /// Sampling temperature (overrides [llm] temperature; the paper's 0.4).
+    #[arg(long)]
+    temperature: Option<f64>,
+    /// Most tokens per answer (overrides [llm] max_tokens).
+    #[arg(long)]
+    max_tokens: Option<u32>,
+    /// Seconds per request before it is retried (overrides [llm] timeout_s).
+    #[arg(long)]
+    timeout: Option<f64>,
     /// Repair requests per failed candidate.
     #[arg(long, default_value_t = 1)]
     repairs: usize,
@@ -88,11 +97,21 @@ pub fn run(args: DesignArgs) -> Result<()> {
     if let Some(url) = &args.base_url {
         cfg.base_url = url.clone();
     }
+    if let Some(t) = args.temperature {
+        cfg.temperature = t;
+    }
+    if let Some(m) = args.max_tokens {
+        cfg.max_tokens = m;
+    }
+    if let Some(t) = args.timeout {
+        cfg.timeout_s = t;
+    }
     let k = args.k.unwrap_or(cfg.k);
     task.env.num_envs = 1;
     task.env.threads = 1;
     let env = LocomotionEnv::new(task.clone(), robot.clone())?;
-    let templates = Templates::builtin();
+    let task_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let templates = Templates::load(cfg.prompts.as_ref().map(|p| task_dir.join(p)).as_deref())?;
     let reference = match anybipe_rewards::reference::source_for_robot(&robot.name) {
         Some(src) => CodingReference::OwnRobot(src.to_string()),
         None => CodingReference::OtherRobot(

@@ -57,6 +57,9 @@ pub struct LlmConfig {
     /// A prices file (TOML, `[models."name"] input_per_mtok, output_per_mtok`) replacing the
     /// built-in table; relative to the task file.
     pub prices: Option<PathBuf>,
+    /// A folder whose `system.md`, `task.md` or `feedback.md` replace the built-in prompt templates
+    /// (`prompts/` of the repository); relative to the task file.
+    pub prompts: Option<PathBuf>,
 }
 
 impl Default for LlmConfig {
@@ -76,6 +79,7 @@ impl Default for LlmConfig {
             backoff_s: 1.0,
             budget_usd: None,
             prices: None,
+            prompts: None,
         }
     }
 }
@@ -158,5 +162,27 @@ impl LlmConfig {
                 var: self.key_var(),
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_keys_and_bad_values_name_the_file_and_key() {
+        let t: toml::Table = "modle = \"gpt-4o\"\n".parse().unwrap();
+        let e = LlmConfig::from_task(Path::new("task.toml"), Some(&t))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("task.toml") && e.contains("modle"), "{e}");
+        let t: toml::Table = "k = 0\n".parse().unwrap();
+        let e = LlmConfig::from_task(Path::new("task.toml"), Some(&t))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`llm.k`"), "{e}");
+        let cfg = LlmConfig::from_task(Path::new("task.toml"), None).unwrap();
+        assert_eq!((cfg.temperature, cfg.k), (0.4, 16));
+        assert_eq!(cfg.base_url(), "https://api.openai.com/v1");
     }
 }
