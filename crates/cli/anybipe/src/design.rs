@@ -2,9 +2,13 @@
 //! candidates from an LLM (or the offline designer when none is configured), their code extracted,
 //! validated, compiled and smoke-checked, failed LLM candidates repaired once.
 use anybipe_llm::designer::Designer;
-use anybipe_llm::prompts::{self, CodingReference, TaskContext, Templates};
+use anybipe_llm::prompts::{
+    self, CodingReference, FailedCandidate, FeedbackContext, TaskContext, Templates,
+};
+use anybipe_llm::round::RoundReport;
 use anybipe_llm::round::{Source, run_round};
 use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
+use anybipe_rewards::reflection::Reflection;
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -41,6 +45,16 @@ pub struct DesignArgs {
     /// Repair requests per failed candidate.
     #[arg(long, default_value_t = 1)]
     repairs: usize,
+    /// A later iteration: the previous round's folder (its round.json and candidates). Needs
+    /// --trained and --best; the feedback prompt is compiled from them.
+    #[arg(long, requires_all = ["trained", "best"])]
+    previous: Option<PathBuf>,
+    /// The `anybipe train` run folder of the best candidate (reward_reflection.json, selection.json).
+    #[arg(long, requires = "previous")]
+    trained: Option<PathBuf>,
+    /// Name of the best candidate of the previous round (its folder name).
+    #[arg(long, requires = "previous")]
+    best: Option<String>,
     /// Seed of the offline designer.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -70,6 +84,51 @@ fn task_context(task: &TaskConfig, env: &LocomotionEnv) -> TaskContext {
         episode_length_s: task.env.episode_length_s,
         selection: Vec::new(),
     }
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_slice(&bytes)
+        .with_context(|| format!("{}: not the expected JSON", path.display()))
+}
+
+/// The feedback of a later iteration and the best candidate's code.
+fn feedback_context(previous: &Path, trained: &Path, best: &str) -> Result<FeedbackContext> {
+    let round: RoundReport = read_json(&previous.join("round.json"))?;
+    let best_report = round
+        .candidates
+        .iter()
+        .find(|c| c.name == best)
+        .with_context(|| {
+            format!(
+                "--best {best}: no such candidate in {}",
+                previous.join("round.json").display()
+            )
+        })?;
+    let best_code = std::fs::read_to_string(best_report.dir.join("source.rs"))
+        .with_context(|| format!("reading the source of --best {best}"))?;
+    let reflection: Reflection = read_json(&trained.join(anybipe_train::trainer::REFLECTION_FILE))?;
+    let selection: serde_json::Value = read_json(&trained.join("selection.json"))?;
+    let failures = round
+        .candidates
+        .iter()
+        .filter(|c| !c.category.is_runnable())
+        .map(|c| FailedCandidate {
+            name: c.name.clone(),
+            category: c.category.label().to_string(),
+            feedback: c.feedback.clone(),
+            code: std::fs::read_to_string(c.dir.join("source.rs"))
+                .unwrap_or_else(|_| "(no code)".into()),
+        })
+        .collect();
+    Ok(FeedbackContext {
+        best_code,
+        best_score: selection["score"].as_f64().unwrap_or(0.0),
+        reflection,
+        e_train: selection["e_train"].as_f64().unwrap_or(0.0),
+        evaluation: None,
+        failures,
+    })
 }
 
 /// Runs `anybipe design`.
@@ -128,7 +187,26 @@ pub fn run(args: DesignArgs) -> Result<()> {
         .with_context(|| format!("creating {}", prompt_dir.display()))?;
     std::fs::write(prompt_dir.join("system.md"), &system)?;
     std::fs::write(prompt_dir.join("task.md"), &task_text)?;
-    let messages = prompts::conversation(system, task_text, None);
+    let feedback = match (&args.previous, &args.trained, &args.best) {
+        (Some(p), Some(t), Some(b)) => Some(feedback_context(p, t, b)?),
+        _ => None,
+    };
+    let last = match &feedback {
+        Some(f) => {
+            let text = prompts::feedback_prompt(&templates, f)?;
+            std::fs::write(prompt_dir.join("feedback.md"), &text)?;
+            println!(
+                "feedback prompt compiled from {} (written to {})",
+                args.trained
+                    .as_ref()
+                    .map_or(String::new(), |t| t.display().to_string()),
+                prompt_dir.join("feedback.md").display()
+            );
+            Some((format!("```rust\n{}\n```", f.best_code.trim_end()), text))
+        }
+        None => None,
+    };
+    let messages = prompts::conversation(cfg.conversation, system, task_text, last);
     let mut opts = anybipe_candidates::BatchOptions::new(
         &args.out.join("candidates"),
         &path,

@@ -437,3 +437,71 @@ fn design_without_an_llm_uses_the_offline_designer_and_says_so() {
         "{src}"
     );
 }
+
+#[test]
+fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
+    let first = tmp("cli_design_iter1");
+    let o = anybipe(&["design", "--k", "2", "--out", first.as_str()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let best = format!("{first}/candidates/offline00/source.rs");
+    let run = tmp("cli_design_iter1_train");
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        best.as_str(),
+        "--iterations",
+        "4",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--out",
+        run.as_str(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let second = tmp("cli_design_iter2");
+    let o = anybipe(&[
+        "design",
+        "--previous",
+        first.as_str(),
+        "--trained",
+        run.as_str(),
+        "--best",
+        "offline00",
+        "--k",
+        "2",
+        "--out",
+        second.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("feedback prompt compiled"),
+        "{t}"
+    );
+    let feedback = std::fs::read_to_string(Path::new(&second).join("prompts/feedback.md")).unwrap();
+    let best_src = std::fs::read_to_string(&best).unwrap();
+    assert!(
+        feedback.contains(best_src.trim_end()),
+        "the best candidate is the template"
+    );
+    assert!(
+        feedback.contains("tracking_lin_vel: [") && feedback.contains("gt_success: ["),
+        "{feedback}"
+    );
+    let o = anybipe(&[
+        "design",
+        "--previous",
+        first.as_str(),
+        "--trained",
+        run.as_str(),
+        "--best",
+        "nobody",
+        "--out",
+        tmp("cli_design_bad").as_str(),
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("--best nobody: no such candidate"),
+        "{}",
+        text(&o)
+    );
+}

@@ -23,6 +23,17 @@ pub enum ProviderKind {
     Anthropic,
 }
 
+/// How the conversation of a later iteration is laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConversationShape {
+    /// Eureka's: system, task, the best answer (assistant), its feedback (user).
+    Eureka,
+    /// System, then one user message holding the task and the feedback (for models that handle
+    /// assistant turns poorly).
+    Single,
+}
+
 /// Model, endpoint, sampling, retries, budget.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -60,6 +71,8 @@ pub struct LlmConfig {
     /// A folder whose `system.md`, `task.md` or `feedback.md` replace the built-in prompt templates
     /// (`prompts/` of the repository); relative to the task file.
     pub prompts: Option<PathBuf>,
+    /// Layout of later iterations' conversations.
+    pub conversation: ConversationShape,
 }
 
 impl Default for LlmConfig {
@@ -80,6 +93,7 @@ impl Default for LlmConfig {
             budget_usd: None,
             prices: None,
             prompts: None,
+            conversation: ConversationShape::Eureka,
         }
     }
 }

@@ -23,6 +23,6 @@ pub mod provider;
 pub mod round;
 
 pub use client::{Answer, LlmClient, Samples};
-pub use config::{LlmConfig, ProviderKind};
+pub use config::{ConversationShape, LlmConfig, ProviderKind};
 pub use error::LlmError;
 pub use provider::{Message, Role};

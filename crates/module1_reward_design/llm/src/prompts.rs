@@ -3,6 +3,7 @@
 //! parameters, what the run optimises; first iteration) and feedback (later iterations). The
 //! templates are Markdown files with `{{name}}` placeholders: `prompts/*.md` are built in, a task
 //! may override any of them with a folder of its own.
+use crate::config::ConversationShape;
 use crate::error::LlmError;
 use crate::provider::{Message, Role};
 use anybipe_rewards::reflection::Reflection;
@@ -235,18 +236,31 @@ pub fn feedback_prompt(t: &Templates, f: &FeedbackContext) -> Result<String, Llm
     render(&t.texts[2], &t.origins[2], &vars)
 }
 
-/// Eureka's conversation: system, task, and from the second iteration on the best answer of the
-/// last iteration as the assistant's turn followed by its feedback.
-pub fn conversation(system: String, task: String, last: Option<(String, String)>) -> Vec<Message> {
-    let mut m = vec![
-        Message::new(Role::System, system),
-        Message::new(Role::User, task),
-    ];
-    if let Some((best_answer, feedback)) = last {
-        m.push(Message::new(Role::Assistant, best_answer));
-        m.push(Message::new(Role::User, feedback));
+/// The conversation: system and task; from the second iteration on, in Eureka's shape the best
+/// answer of the last iteration as the assistant's turn followed by its feedback, in the single
+/// shape the feedback appended to the task message.
+pub fn conversation(
+    shape: ConversationShape,
+    system: String,
+    task: String,
+    last: Option<(String, String)>,
+) -> Vec<Message> {
+    match (shape, last) {
+        (_, None) => vec![
+            Message::new(Role::System, system),
+            Message::new(Role::User, task),
+        ],
+        (ConversationShape::Eureka, Some((best_answer, feedback))) => vec![
+            Message::new(Role::System, system),
+            Message::new(Role::User, task),
+            Message::new(Role::Assistant, best_answer),
+            Message::new(Role::User, feedback),
+        ],
+        (ConversationShape::Single, Some((_, feedback))) => vec![
+            Message::new(Role::System, system),
+            Message::new(Role::User, format!("{}\n\n{}", task.trim_end(), feedback)),
+        ],
     }
-    m
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 use anybipe_llm::prompts::{
     self, CodingReference, FailedCandidate, FeedbackContext, TaskContext, Templates,
 };
-use anybipe_llm::{Message, Role};
+use anybipe_llm::{ConversationShape, Message, Role};
 use anybipe_rewards::reflection::{Reflection, Sample};
 use std::path::Path;
 
@@ -89,11 +89,26 @@ fn the_task_prompt_and_a_conversation_in_eureka_shape() {
         system.contains("pub fn x() {}") && system.contains("Term names must not start with `gt_`")
     );
     let feedback = prompts::feedback_prompt(&t, &feedback_context()).unwrap();
-    let conv = prompts::conversation(system, task, Some(("best answer".into(), feedback)));
+    let conv = prompts::conversation(
+        ConversationShape::Eureka,
+        system.clone(),
+        task.clone(),
+        Some(("best answer".into(), feedback.clone())),
+    );
     let roles: Vec<Role> = conv.iter().map(|m: &Message| m.role).collect();
     assert_eq!(
         roles,
         [Role::System, Role::User, Role::Assistant, Role::User]
+    );
+    let single = prompts::conversation(
+        ConversationShape::Single,
+        system,
+        task.clone(),
+        Some(("best answer".into(), feedback.clone())),
+    );
+    assert_eq!(single.len(), 2);
+    assert!(
+        single[1].content.starts_with(task.trim_end()) && single[1].content.ends_with(&feedback)
     );
 }
 
