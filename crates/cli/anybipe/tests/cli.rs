@@ -241,45 +241,36 @@ fn train_with_a_reward_file_compiles_it_and_trains_sandboxed() {
         text(&o)
     );
     // A rejected candidate stops before training, with its located feedback.
-    let bad = format!("{CORPUS}/forbidden_spawn_process.rs");
-    let o = anybipe(&[
-        "train",
-        "--reward",
-        bad.as_str(),
-        "--iterations",
-        "1",
-        "--envs",
-        "2",
-        "--out",
-        tmp("cli_train_bad").as_str(),
-    ]);
-    let t = text(&o);
+    let t = train_fails_with("forbidden_spawn_process");
     assert!(
-        !o.status.success()
-            && t.contains("rejected (forbidden)")
-            && t.contains("line 7, column 13"),
+        t.contains("rejected (forbidden)") && t.contains("line 7, column 13"),
         "{t}"
     );
     // A candidate that fails the smoke check does too.
-    let nan = format!("{CORPUS}/nonfinite_sqrt_negative.rs");
+    let t = train_fails_with("nonfinite_sqrt_negative");
+    assert!(
+        t.contains("smoke check failed (non_finite)") && t.contains("term `height` returned NaN"),
+        "{t}"
+    );
+}
+
+/// Trains one iteration with a corpus candidate, asserts that it fails, returns what it said.
+fn train_fails_with(candidate: &str) -> String {
+    let reward = format!("{CORPUS}/{candidate}.rs");
+    let out = tmp(&format!("cli_train_{candidate}"));
     let o = anybipe(&[
         "train",
         "--reward",
-        nan.as_str(),
+        reward.as_str(),
         "--iterations",
         "1",
         "--envs",
         "2",
         "--out",
-        tmp("cli_train_nan").as_str(),
+        out.as_str(),
     ]);
-    let t = text(&o);
-    assert!(
-        !o.status.success()
-            && t.contains("smoke check failed (non_finite)")
-            && t.contains("term `height` returned NaN"),
-        "{t}"
-    );
+    assert!(!o.status.success(), "{}", text(&o));
+    text(&o)
 }
 
 #[test]

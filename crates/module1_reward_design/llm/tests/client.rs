@@ -252,3 +252,36 @@ fn a_missing_key_names_its_variable_unless_the_server_is_local() {
     };
     assert!(LlmClient::new(local, Path::new("."), &dir("nokey_local")).is_ok());
 }
+
+#[test]
+fn answers_in_real_model_styles_come_out_as_code() {
+    let split = "First the tracking term:\n```rust\nuse anybipe_state::State;\n\npub fn tracking(s: &State) -> f32 {\n    s.base_lin_vel[0]\n}\n```\nThen the penalty:\n```\nuse anybipe_state::State;\n\npub fn upright(s: &State) -> f32 {\n    -s.projected_gravity[0].abs()\n}\n```\n";
+    let cut = "<think>long reasoning</think>\n```rust\nuse anybipe_state::State;\n\npub fn tracking(s: &State) -> f32 {\n    s.base_lin_vel[0]";
+    let body = serde_json::json!({
+        "choices": [
+            {"message": {"content": split}, "finish_reason": "stop"},
+            {"message": {"content": cut}, "finish_reason": "length"},
+        ],
+        "usage": {"prompt_tokens": 10, "completion_tokens": 20},
+    });
+    let server = Server::start(vec![Reply::ok(body.to_string())]);
+    let cfg = config(
+        &server,
+        ProviderKind::Openai,
+        "ANYBIPE_TEST_KEY_STYLES",
+        "sk-styles",
+    );
+    let client = LlmClient::new(cfg, Path::new("."), &dir("styles")).unwrap();
+    let s = client.sample(&messages(), 2);
+    assert_eq!(s.answers.len(), 2);
+    let joined = anybipe_llm::extract::extract(&s.answers[0].text).unwrap();
+    assert_eq!(joined.blocks, 2);
+    assert!(joined.code.contains("pub fn tracking(") && joined.code.contains("pub fn upright("));
+    assert_eq!(joined.code.matches("use anybipe_state::State;").count(), 1);
+    assert!(
+        s.answers[1].truncated,
+        "finish_reason length marks a cut-off answer"
+    );
+    let cut = anybipe_llm::extract::extract(&s.answers[1].text).unwrap();
+    assert!(cut.unclosed && !cut.code.contains("long reasoning"));
+}
