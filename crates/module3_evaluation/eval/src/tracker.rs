@@ -1,0 +1,414 @@
+//! The state tracker's log: one `meta` message (robot, joint and foot names, rates, schema
+//! version), one `state` message per control step (time, IMU, joint positions, velocities and
+//! torques, command, action, foot contacts where the platform has them) and `events` (start, fall,
+//! operator stop, end). MCAP with JSON messages and JSON-schema channels: Foxglove opens it, and a
+//! robot integrator can write it from any language (`docs/state-tracker-log.md`).
+use mcap::records::MessageHeader;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Version of the message shapes below; a log of another version is refused by name.
+pub const SCHEMA_VERSION: u32 = 1;
+/// Topic of the one meta message.
+pub const META_TOPIC: &str = "/anybipe/meta";
+/// Topic of the per-step states.
+pub const STATE_TOPIC: &str = "/anybipe/state";
+/// Topic of the events.
+pub const EVENT_TOPIC: &str = "/anybipe/events";
+
+/// What the log is about.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Meta {
+    /// Shape version of the messages ([`SCHEMA_VERSION`]).
+    pub schema_version: u32,
+    /// Robot name (as in its robot file).
+    pub robot: String,
+    /// Where the log comes from: `twin`, `reality`, ...
+    pub source: String,
+    /// Joint names in the order of every joint vector of the states.
+    pub joint_names: Vec<String>,
+    /// Foot names in the order of `foot_contacts`.
+    pub feet: Vec<String>,
+    /// Control period (s).
+    pub control_dt: f64,
+}
+
+/// IMU readings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Imu {
+    /// Orientation quaternion (w, x, y, z), world from base.
+    pub quat: [f64; 4],
+    /// Angular velocity in the base frame (rad/s).
+    pub gyro: [f64; 3],
+    /// Linear acceleration in the base frame (m/s^2), when the platform has it.
+    #[serde(default)]
+    pub acc: Option<[f64; 3]>,
+}
+
+/// One control step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepRecord {
+    /// Time since the start (s).
+    pub t: f64,
+    /// IMU.
+    pub imu: Imu,
+    /// Joint positions (rad), in `Meta::joint_names` order.
+    pub joint_pos: Vec<f64>,
+    /// Joint velocities (rad/s).
+    pub joint_vel: Vec<f64>,
+    /// Joint torques (N m).
+    pub joint_torque: Vec<f64>,
+    /// Command: forward, lateral velocity (m/s), yaw rate (rad/s).
+    pub command: [f64; 3],
+    /// The policy's action (before scaling).
+    pub action: Vec<f64>,
+    /// Foot contacts in `Meta::feet` order, when the platform has them.
+    #[serde(default)]
+    pub foot_contacts: Option<Vec<bool>>,
+}
+
+/// What can happen during a deployment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The policy took over.
+    Start,
+    /// The robot fell.
+    Fall,
+    /// An operator stopped the robot: the deployment counts as failed.
+    OperatorStop,
+    /// The run ended as planned.
+    End,
+}
+
+/// An event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// Time since the start (s).
+    pub t: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Free text.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A log that cannot be used, named precisely.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// Not a readable MCAP file.
+    #[error("{path}: not a readable MCAP file: {message}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// What the MCAP library said.
+        message: String,
+    },
+    /// A channel the evaluation needs is absent.
+    #[error(
+        "{path}: no `{topic}` channel (a state-tracker log has {META_TOPIC}, {STATE_TOPIC} and optionally {EVENT_TOPIC})"
+    )]
+    MissingChannel {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+    },
+    /// The log's messages have another shape version.
+    #[error("{path}: schema version {found}, but this reader reads version {SCHEMA_VERSION}")]
+    Version {
+        /// The file.
+        path: PathBuf,
+        /// The log's version.
+        found: u32,
+    },
+    /// A message does not fit its shape.
+    #[error("{path}: message {index} of `{topic}`: {message}")]
+    Message {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// Index of the message on its topic (0-based).
+        index: usize,
+        /// What does not fit.
+        message: String,
+    },
+}
+
+/// A log read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Log {
+    /// The meta message.
+    pub meta: Meta,
+    /// States in time order.
+    pub steps: Vec<StepRecord>,
+    /// Events in time order.
+    pub events: Vec<Event>,
+}
+
+impl Log {
+    /// Whether an operator stopped the deployment (it then counts as failed).
+    pub fn operator_stopped(&self) -> bool {
+        self.events
+            .iter()
+            .any(|e| e.kind == EventKind::OperatorStop)
+    }
+
+    /// Time of the first fall, if any.
+    pub fn fall_time(&self) -> Option<f64> {
+        self.events
+            .iter()
+            .find(|e| e.kind == EventKind::Fall)
+            .map(|e| e.t)
+    }
+
+    /// Reads a log written by [`TrackerWriter`] or by a robot in the same schema.
+    pub fn read(path: &Path) -> Result<Self, LogError> {
+        let bytes = std::fs::read(path).map_err(|e| LogError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        let mcap_err = |e: mcap::McapError| LogError::Mcap {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let mut by_topic: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+        for message in mcap::MessageStream::new(&bytes).map_err(mcap_err)? {
+            let message = message.map_err(mcap_err)?;
+            by_topic
+                .entry(message.channel.topic.clone())
+                .or_default()
+                .push(message.data.into_owned());
+        }
+        let take = |topic: &str| -> Result<&Vec<Vec<u8>>, LogError> {
+            by_topic.get(topic).ok_or_else(|| LogError::MissingChannel {
+                path: path.to_path_buf(),
+                topic: topic.to_string(),
+            })
+        };
+        let parse = |topic: &str, index: usize, data: &[u8]| LogError::Message {
+            path: path.to_path_buf(),
+            topic: topic.to_string(),
+            index,
+            message: match serde_json::from_slice::<serde_json::Value>(data) {
+                Ok(_) => "does not fit the schema".into(),
+                Err(e) => e.to_string(),
+            },
+        };
+        let meta_msgs = take(META_TOPIC)?;
+        let first = meta_msgs.first().ok_or_else(|| LogError::MissingChannel {
+            path: path.to_path_buf(),
+            topic: META_TOPIC.into(),
+        })?;
+        // The version is read on its own first, so that a newer log is refused for its version
+        // rather than for a field this reader does not know.
+        let version = serde_json::from_slice::<serde_json::Value>(first)
+            .ok()
+            .and_then(|v| v.get("schema_version").and_then(|n| n.as_u64()));
+        if let Some(found) = version
+            && found != u64::from(SCHEMA_VERSION)
+        {
+            return Err(LogError::Version {
+                path: path.to_path_buf(),
+                found: found as u32,
+            });
+        }
+        let meta: Meta = serde_json::from_slice(first).map_err(|e| LogError::Message {
+            path: path.to_path_buf(),
+            topic: META_TOPIC.into(),
+            index: 0,
+            message: e.to_string(),
+        })?;
+        let mut steps = Vec::new();
+        for (i, data) in take(STATE_TOPIC)?.iter().enumerate() {
+            let s: StepRecord = serde_json::from_slice(data).map_err(|e| LogError::Message {
+                path: path.to_path_buf(),
+                topic: STATE_TOPIC.into(),
+                index: i,
+                message: e.to_string(),
+            })?;
+            let n = meta.joint_names.len();
+            if s.joint_pos.len() != n || s.joint_vel.len() != n || s.joint_torque.len() != n {
+                return Err(LogError::Message {
+                    path: path.to_path_buf(),
+                    topic: STATE_TOPIC.into(),
+                    index: i,
+                    message: format!("joint vectors must have {n} entries (meta.joint_names)"),
+                });
+            }
+            steps.push(s);
+        }
+        let mut events = Vec::new();
+        if let Some(msgs) = by_topic.get(EVENT_TOPIC) {
+            for (i, data) in msgs.iter().enumerate() {
+                events.push(serde_json::from_slice(data).map_err(|_| parse(EVENT_TOPIC, i, data))?);
+            }
+        }
+        Ok(Self {
+            meta,
+            steps,
+            events,
+        })
+    }
+}
+
+/// JSON schema of each topic (what Foxglove shows and integrators follow).
+pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 3] {
+    let vec3 = serde_json::json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
+    let numbers = serde_json::json!({"type": "array", "items": {"type": "number"}});
+    [
+        (
+            META_TOPIC,
+            "anybipe.Meta",
+            serde_json::json!({
+                "type": "object",
+                "required": ["schema_version", "robot", "source", "joint_names", "feet", "control_dt"],
+                "properties": {
+                    "schema_version": {"type": "integer", "const": SCHEMA_VERSION},
+                    "robot": {"type": "string"},
+                    "source": {"type": "string"},
+                    "joint_names": {"type": "array", "items": {"type": "string"}},
+                    "feet": {"type": "array", "items": {"type": "string"}},
+                    "control_dt": {"type": "number"}
+                }
+            }),
+        ),
+        (
+            STATE_TOPIC,
+            "anybipe.State",
+            serde_json::json!({
+                "type": "object",
+                "required": ["t", "imu", "joint_pos", "joint_vel", "joint_torque", "command", "action"],
+                "properties": {
+                    "t": {"type": "number"},
+                    "imu": {"type": "object", "required": ["quat", "gyro"], "properties": {
+                        "quat": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+                        "gyro": vec3,
+                        "acc": vec3
+                    }},
+                    "joint_pos": numbers, "joint_vel": numbers, "joint_torque": numbers,
+                    "command": vec3,
+                    "action": numbers,
+                    "foot_contacts": {"type": "array", "items": {"type": "boolean"}}
+                }
+            }),
+        ),
+        (
+            EVENT_TOPIC,
+            "anybipe.Event",
+            serde_json::json!({
+                "type": "object",
+                "required": ["t", "kind"],
+                "properties": {
+                    "t": {"type": "number"},
+                    "kind": {"type": "string", "enum": ["start", "fall", "operator_stop", "end"]},
+                    "note": {"type": "string"}
+                }
+            }),
+        ),
+    ]
+}
+
+/// Writes a state-tracker log; [`TrackerWriter::finish`] moves it into place (a crash leaves no
+/// half-written file under the final name).
+pub struct TrackerWriter {
+    writer: mcap::Writer<BufWriter<std::fs::File>>,
+    channels: [u16; 3],
+    sequence: u32,
+    tmp: PathBuf,
+    path: PathBuf,
+}
+
+fn nanos(t: f64) -> u64 {
+    (t.max(0.0) * 1e9) as u64
+}
+
+impl TrackerWriter {
+    /// Starts a log at `path` with its meta message.
+    pub fn create(path: &Path, meta: &Meta) -> Result<Self, LogError> {
+        let io = |e| LogError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
+        let mcap_err = |e: mcap::McapError| LogError::Mcap {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let tmp = path.with_extension("mcap.part");
+        let file = std::fs::File::create(&tmp).map_err(io)?;
+        let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(mcap_err)?;
+        let mut channels = [0u16; 3];
+        for (slot, (topic, name, schema)) in channels.iter_mut().zip(schemas()) {
+            let sid = writer
+                .add_schema(name, "jsonschema", schema.to_string().as_bytes())
+                .map_err(mcap_err)?;
+            *slot = writer
+                .add_channel(sid, topic, "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
+        }
+        let mut w = Self {
+            writer,
+            channels,
+            sequence: 0,
+            tmp,
+            path: path.to_path_buf(),
+        };
+        w.put(0, 0.0, &serde_json::to_vec(meta).expect("meta serialises"))?;
+        Ok(w)
+    }
+
+    fn put(&mut self, channel: usize, t: f64, data: &[u8]) -> Result<(), LogError> {
+        self.sequence += 1;
+        let header = MessageHeader {
+            channel_id: self.channels[channel],
+            sequence: self.sequence,
+            log_time: nanos(t),
+            publish_time: nanos(t),
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| LogError::Mcap {
+                path: self.path.clone(),
+                message: e.to_string(),
+            })
+    }
+
+    /// Records one control step.
+    pub fn step(&mut self, s: &StepRecord) -> Result<(), LogError> {
+        self.put(1, s.t, &serde_json::to_vec(s).expect("state serialises"))
+    }
+
+    /// Records an event.
+    pub fn event(&mut self, e: &Event) -> Result<(), LogError> {
+        self.put(2, e.t, &serde_json::to_vec(e).expect("event serialises"))
+    }
+
+    /// Finishes the file and moves it to its final name.
+    pub fn finish(mut self) -> Result<PathBuf, LogError> {
+        self.writer.finish().map_err(|e| LogError::Mcap {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })?;
+        drop(self.writer);
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| LogError::Io {
+            path: self.path.clone(),
+            source: e,
+        })?;
+        Ok(self.path)
+    }
+}
