@@ -247,12 +247,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     };
     let report = run_round(source, &messages, k, args.repairs, &opts)?;
     for c in &report.candidates {
-        let first = c
-            .feedback
-            .lines()
-            .map(str::trim)
-            .find(|l| !l.is_empty())
-            .unwrap_or("");
+        let first = c.headline();
         println!(
             "{:<14} {:<15} {:>3} terms  {}",
             c.name,

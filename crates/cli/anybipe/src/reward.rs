@@ -72,24 +72,7 @@ fn check(args: CheckArgs) -> Result<()> {
         "candidate", "category", "terms", "rustc s"
     );
     for c in &batch.candidates {
-        let first = c
-            .feedback
-            .lines()
-            .map(|l| {
-                l.trim()
-                    .trim_start_matches("The smoke check (random actions) stopped the candidate: ")
-            })
-            .find(|l| {
-                !l.is_empty()
-                    && !l.starts_with("The candidate was rejected")
-                    && !l.starts_with("rustc rejected")
-                    && !l.starts_with("The smoke check passed")
-            })
-            .unwrap_or(if c.category.is_runnable() {
-                "smoke check passed"
-            } else {
-                ""
-            });
+        let first = c.headline();
         println!(
             "{:<32} {:<15} {:>5} {:>9}  {}",
             c.name,

@@ -83,6 +83,30 @@ pub struct CandidateReport {
     pub warnings: Vec<Warning>,
 }
 
+impl CandidateReport {
+    /// The line of the feedback that says most: the first problem (without the stage's preamble),
+    /// or that the smoke check passed.
+    pub fn headline(&self) -> &str {
+        self.feedback
+            .lines()
+            .map(|l| {
+                l.trim()
+                    .trim_start_matches("The smoke check (random actions) stopped the candidate: ")
+            })
+            .find(|l| {
+                !l.is_empty()
+                    && !l.starts_with("The candidate was rejected")
+                    && !l.starts_with("rustc rejected")
+                    && !l.starts_with("The smoke check passed")
+            })
+            .unwrap_or(if self.category.is_runnable() {
+                "smoke check passed"
+            } else {
+                ""
+            })
+    }
+}
+
 /// The batch's outcome with its timings.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BatchReport {
@@ -111,7 +135,7 @@ pub fn sanitise(name: &str) -> String {
 }
 
 /// Runs `f` on every item with `parallel` threads; results in input order.
-fn parallel_map<T: Sync, R: Send>(
+pub fn parallel_map<T: Sync, R: Send>(
     items: &[T],
     parallel: usize,
     f: impl Fn(&T) -> R + Sync,

@@ -7,10 +7,10 @@ use crate::config::LlmConfig;
 use crate::error::LlmError;
 use crate::ledger::{Ledger, Prices};
 use crate::provider::{self, Message, ParsedAnswer, Usage, WireRequest};
+use anybipe_candidates::pipeline::parallel_map;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// Longest wait between tries (s).
@@ -154,25 +154,9 @@ impl LlmClient {
         }
         // Without `n`, or when the server gave fewer answers: one request per missing sample.
         let missing: Vec<usize> = (have..k).collect();
-        let next = AtomicUsize::new(0);
-        let results: Mutex<Vec<(usize, Asked)>> = Mutex::new(Vec::new());
-        std::thread::scope(|s| {
-            for _ in 0..self.cfg.max_concurrency.min(missing.len()) {
-                s.spawn(|| {
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&sample) = missing.get(i) else { break };
-                        let r = self.ask(messages, 1, sample);
-                        results
-                            .lock()
-                            .expect("no panics hold the lock")
-                            .push((sample, r));
-                    }
-                });
-            }
+        let results = parallel_map(&missing, self.cfg.max_concurrency, |&sample| {
+            (sample, self.ask(messages, 1, sample))
         });
-        let mut results = results.into_inner().expect("no panics hold the lock");
-        results.sort_by_key(|(s, _)| *s);
         for (sample, r) in results {
             match r {
                 Ok((answers, replayed)) => {
