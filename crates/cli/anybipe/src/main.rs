@@ -1,5 +1,7 @@
 //! The `anybipe` command line.
 mod design;
+mod eval;
+mod loading;
 mod reward;
 mod simulate;
 mod train;
@@ -27,6 +29,10 @@ enum Command {
     /// One round of LLM reward design on a task: prompts, K candidates from the LLM (or the offline
     /// designer without one), extraction, validation, compilation, smoke check, one repair, SR.
     Design(design::DesignArgs),
+    /// Evaluate a policy outside training: run the ONNX policy in the sim-to-sim twin and read real
+    /// robots' logs, re-measure every reward term there (the homomorphic estimator F), apply the
+    /// safety criterion SA (red, yellow, green) and write Table 2 and the feedback for the LLM.
+    Eval(eval::EvalArgs),
     /// Reward candidates: check a batch end to end (validate, compile, sandboxed smoke check),
     /// or print the reward form.
     #[command(subcommand)]
@@ -68,6 +74,7 @@ fn main() -> Result<()> {
         Command::Check { task } => simulate::check(&task),
         Command::Reward(cmd) => reward::run(cmd),
         Command::Design(args) => design::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),
     }
 }

@@ -1,8 +1,5 @@
 //! `anybipe train`: PPO on a task with a reward, optionally pulled by a reference policy.
-use anybipe_candidates::loaded::LoadedReward;
-use anybipe_candidates::sandbox::{self, Policy};
 use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
-use anybipe_candidates::{Prepared, prepare};
 use anybipe_rewards::selection::SelectionConfig;
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
 use anybipe_train::reference::from_spec;
@@ -88,39 +85,14 @@ fn candidate_reward(src: &Path, args: &TrainArgs, task: &TaskConfig) -> Result<A
             kept.display()
         );
     }
-    let library = match prepare(&source, &dir)? {
-        Prepared::Ready { library, terms } => {
-            println!(
-                "reward {}: {} terms compiled ({})",
-                src.display(),
-                terms.len(),
-                terms.join(", ")
-            );
-            library
-        }
-        Prepared::Rejected { category, feedback } => {
-            bail!(
-                "--reward {}: rejected ({}):\n{feedback}",
-                src.display(),
-                category.label()
-            )
-        }
-    };
-    let out = std::path::absolute(&args.out)
-        .with_context(|| format!("resolving {}", args.out.display()))?;
-    let proof = sandbox::enter(&Policy {
-        writable: vec![out],
-        cpu_seconds: args.cpu_limit.unwrap_or(u64::MAX),
-        address_space: args.memory_limit_gib.saturating_mul(1 << 30),
-        max_file_size: u64::MAX,
-        require_single_thread: true,
-    })?;
-    println!(
-        "sandbox entered (landlock {}; writable: {})",
-        proof.landlock,
-        args.out.display()
-    );
-    let reward: Arc<dyn RewardFn> = Arc::new(LoadedReward::open(&library, &proof)?);
+    let reward: Arc<dyn RewardFn> = crate::loading::compile_and_load(
+        src,
+        &source,
+        &dir,
+        &args.out,
+        args.cpu_limit,
+        args.memory_limit_gib,
+    )?;
     let mut smoke_task = task.clone();
     smoke_task.env.num_envs = 8;
     smoke_task.env.threads = 1;

@@ -496,3 +496,72 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
         text(&o)
     );
 }
+
+const WALK: &str = "crates/module3_evaluation/eval/tests/fixtures/pointfoot_walk.onnx";
+
+#[test]
+fn eval_runs_the_twin_with_a_compiled_reward_and_writes_table_2() {
+    let out = tmp("cli_eval");
+    let clean = format!("{CORPUS}/runnable_clean.rs");
+    let o = anybipe(&[
+        "eval",
+        WALK,
+        "--reward",
+        clean.as_str(),
+        "--out",
+        out.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("sandbox entered")
+            && t.contains("| term | training | twin:flat |")
+            && t.contains("SA twin:flat:")
+            && t.contains("verdict: "),
+        "{t}"
+    );
+    // The fixture folder has the training run's reflection: the training column is filled for
+    // the monitor terms (the candidate's own terms were not trained).
+    assert!(t.contains("| gt_survival | 0.9450 |"), "{t}");
+    for f in [
+        "evaluation.json",
+        "table2.md",
+        "feedback.md",
+        "twin_flat.mcap",
+    ] {
+        assert!(Path::new(&out).join(f).is_file(), "{f}");
+    }
+    // The twin's own log evaluates as a deployment log (no policy).
+    let log = format!("{out}/twin_flat.mcap");
+    let o = anybipe(&[
+        "eval",
+        "--log",
+        log.as_str(),
+        "--out",
+        &format!("{out}/again"),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("| term | training | twin:flat:twin_flat |"),
+        "{t}"
+    );
+}
+
+#[test]
+fn eval_refuses_missing_input_by_name() {
+    let o = anybipe(&["eval"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("nothing to evaluate"), "{}", text(&o));
+    let out = tmp("cli_eval_bad");
+    let o = anybipe(&["eval", "--log", "no/such/run.mcap", "--out", out.as_str()]);
+    let t = text(&o);
+    assert!(!o.status.success());
+    assert!(t.contains("no/such/run.mcap"), "{t}");
+    let o = anybipe(&["eval", "tasks/pointfoot_flat.toml", "--out", out.as_str()]);
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("pointfoot_flat.toml"),
+        "{t}"
+    );
+}

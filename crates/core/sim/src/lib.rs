@@ -2,6 +2,7 @@
 //! the parallel locomotion environment that Module 2 trains in and Module 3 evaluates in.
 pub mod codec;
 pub mod config;
+pub mod contact;
 pub mod env;
 pub mod error;
 pub mod math;

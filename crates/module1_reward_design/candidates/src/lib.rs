@@ -14,6 +14,7 @@ pub mod feedback;
 pub mod limits;
 pub mod loaded;
 pub mod pipeline;
+pub mod reads;
 pub mod sandbox;
 pub mod smoke;
 pub mod validate;

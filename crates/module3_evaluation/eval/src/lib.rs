@@ -1,9 +1,24 @@
-//! Module 3 (evaluation and safety). So far: the state tracker's log format ([`tracker`]), written
-//! as MCAP with JSON-schema channels and read back, so that the sim-to-sim twin and a real robot
-//! produce logs the same evaluation reads. The twin, the homomorphic estimator F and the safety
-//! criterion SA build on it.
+//! Module 3 (evaluation and safety): the sim-to-sim twin ([`twin`]) runs the exported ONNX policy
+//! in a world set up like a deployment and records it with the state tracker ([`tracker`], MCAP);
+//! the homomorphic estimator F ([`homomorphic`]) re-measures every reward term on what the
+//! deployment can measure ([`mapping`], [`estimator`]); the safety criterion SA ([`safety`]) says
+//! red, yellow or green; [`evaluation`] assembles Table 2 and [`feedback`] the next prompt's text.
+pub mod config;
+pub mod error;
+pub mod estimator;
+pub mod evaluation;
+pub mod feedback;
+pub mod homomorphic;
+pub mod mapping;
+pub mod safety;
 pub mod tracker;
+pub mod twin;
 
+pub use config::{SafetyConfig, TwinConfig};
+pub use error::EvalError;
+pub use evaluation::{Evaluation, Request, evaluate};
+pub use mapping::{Mapping, Source};
+pub use safety::{Light, Verdict};
 pub use tracker::{
-    Event, EventKind, Imu, Log, LogError, Meta, SCHEMA_VERSION, StepRecord, TrackerWriter,
+    Event, EventKind, Imu, Log, LogError, Meta, SCHEMA_VERSION, SimTruth, StepRecord, TrackerWriter,
 };

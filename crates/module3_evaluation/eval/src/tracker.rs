@@ -2,7 +2,9 @@
 //! version), one `state` message per control step (time, IMU, joint positions, velocities and
 //! torques, command, action, foot contacts where the platform has them) and `events` (start, fall,
 //! operator stop, end). MCAP with JSON messages and JSON-schema channels: Foxglove opens it, and a
-//! robot integrator can write it from any language (`docs/state-tracker-log.md`).
+//! robot integrator can write it from any language (`docs/state-tracker-log.md`). A simulator adds
+//! an optional `sim` channel of what only it can know (true base velocity, contact forces,
+//! self-collisions); the evaluation never needs it, the safety check uses it where present.
 use mcap::records::MessageHeader;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -17,6 +19,8 @@ pub const META_TOPIC: &str = "/anybipe/meta";
 pub const STATE_TOPIC: &str = "/anybipe/state";
 /// Topic of the events.
 pub const EVENT_TOPIC: &str = "/anybipe/events";
+/// Topic of the simulator-only truth (optional).
+pub const SIM_TOPIC: &str = "/anybipe/sim";
 
 /// What the log is about.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,6 +74,25 @@ pub struct StepRecord {
     /// Foot contacts in `Meta::feet` order, when the platform has them.
     #[serde(default)]
     pub foot_contacts: Option<Vec<bool>>,
+    /// Foot contact forces (N, world frame) in `Meta::feet` order, when the platform measures them.
+    #[serde(default)]
+    pub foot_forces: Option<Vec<[f64; 3]>>,
+}
+
+/// What only a simulator knows at a control step (the `sim` channel).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimTruth {
+    /// Time since the start (s).
+    pub t: f64,
+    /// Base position (m, world frame).
+    pub base_pos: [f64; 3],
+    /// True base linear velocity (m/s, base frame).
+    pub base_lin_vel: [f64; 3],
+    /// Net contact force on each foot (N, world frame), in `Meta::feet` order.
+    pub foot_forces: Vec<[f64; 3]>,
+    /// Robot-robot contact pairs at this step.
+    pub self_collisions: u32,
 }
 
 /// What can happen during a deployment.
@@ -159,6 +182,8 @@ pub struct Log {
     pub steps: Vec<StepRecord>,
     /// Events in time order.
     pub events: Vec<Event>,
+    /// Simulator truth per step, when the log comes from a simulator (else empty).
+    pub sim: Vec<SimTruth>,
 }
 
 impl Log {
@@ -259,16 +284,36 @@ impl Log {
                 events.push(serde_json::from_slice(data).map_err(|_| parse(EVENT_TOPIC, i, data))?);
             }
         }
+        let mut sim = Vec::new();
+        if let Some(msgs) = by_topic.get(SIM_TOPIC) {
+            for (i, data) in msgs.iter().enumerate() {
+                let truth: SimTruth =
+                    serde_json::from_slice(data).map_err(|_| parse(SIM_TOPIC, i, data))?;
+                if truth.foot_forces.len() != meta.feet.len() {
+                    return Err(LogError::Message {
+                        path: path.to_path_buf(),
+                        topic: SIM_TOPIC.into(),
+                        index: i,
+                        message: format!(
+                            "foot_forces must have {} entries (meta.feet)",
+                            meta.feet.len()
+                        ),
+                    });
+                }
+                sim.push(truth);
+            }
+        }
         Ok(Self {
             meta,
             steps,
             events,
+            sim,
         })
     }
 }
 
 /// JSON schema of each topic (what Foxglove shows and integrators follow).
-pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 3] {
+pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
     let vec3 = serde_json::json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
     let numbers = serde_json::json!({"type": "array", "items": {"type": "number"}});
     [
@@ -304,7 +349,8 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 3] {
                     "joint_pos": numbers, "joint_vel": numbers, "joint_torque": numbers,
                     "command": vec3,
                     "action": numbers,
-                    "foot_contacts": {"type": "array", "items": {"type": "boolean"}}
+                    "foot_contacts": {"type": "array", "items": {"type": "boolean"}},
+                    "foot_forces": {"type": "array", "items": vec3}
                 }
             }),
         ),
@@ -321,6 +367,21 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 3] {
                 }
             }),
         ),
+        (
+            SIM_TOPIC,
+            "anybipe.SimTruth",
+            serde_json::json!({
+                "type": "object",
+                "required": ["t", "base_pos", "base_lin_vel", "foot_forces", "self_collisions"],
+                "properties": {
+                    "t": {"type": "number"},
+                    "base_pos": vec3,
+                    "base_lin_vel": vec3,
+                    "foot_forces": {"type": "array", "items": vec3},
+                    "self_collisions": {"type": "integer", "minimum": 0}
+                }
+            }),
+        ),
     ]
 }
 
@@ -328,7 +389,7 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 3] {
 /// half-written file under the final name).
 pub struct TrackerWriter {
     writer: mcap::Writer<BufWriter<std::fs::File>>,
-    channels: [u16; 3],
+    channels: [u16; 4],
     sequence: u32,
     tmp: PathBuf,
     path: PathBuf,
@@ -352,7 +413,7 @@ impl TrackerWriter {
         let tmp = path.with_extension("mcap.part");
         let file = std::fs::File::create(&tmp).map_err(io)?;
         let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(mcap_err)?;
-        let mut channels = [0u16; 3];
+        let mut channels = [0u16; 4];
         for (slot, (topic, name, schema)) in channels.iter_mut().zip(schemas()) {
             let sid = writer
                 .add_schema(name, "jsonschema", schema.to_string().as_bytes())
@@ -396,6 +457,11 @@ impl TrackerWriter {
     /// Records an event.
     pub fn event(&mut self, e: &Event) -> Result<(), LogError> {
         self.put(2, e.t, &serde_json::to_vec(e).expect("event serialises"))
+    }
+
+    /// Records the simulator's truth of a step.
+    pub fn sim(&mut self, s: &SimTruth) -> Result<(), LogError> {
+        self.put(3, s.t, &serde_json::to_vec(s).expect("truth serialises"))
     }
 
     /// Finishes the file and moves it to its final name.

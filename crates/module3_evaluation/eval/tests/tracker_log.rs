@@ -41,6 +41,7 @@ fn step(t: f64, q: f64) -> StepRecord {
         command: [0.5, 0.0, 0.1],
         action: vec![0.1, -0.2],
         foot_contacts: Some(vec![t < 1.0]),
+        foot_forces: None,
     }
 }
 

@@ -49,6 +49,15 @@ pub struct TaskConfig {
     /// LLM provider settings, owned and checked by the LLM module (`anybipe-llm`).
     #[serde(default)]
     pub llm: Option<toml::Table>,
+    /// The sim-to-sim twin, owned and checked by the evaluation module (`anybipe-eval`).
+    #[serde(default)]
+    pub twin: Option<toml::Table>,
+    /// Where the deployment world gets each state-catalog field (`anybipe-eval`).
+    #[serde(default)]
+    pub mapping: Option<toml::Table>,
+    /// Thresholds of the safety criterion SA (`anybipe-eval`).
+    #[serde(default)]
+    pub safety: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,

@@ -311,30 +311,7 @@ impl Slot {
         }
         st.actions.copy_from_slice(&self.history[0]);
         // Net contact force on every body (world frame), from the contacts of the last physics step.
-        for f in self.body_forces.iter_mut() {
-            *f = [0.0; 3];
-        }
-        let geom_body = m.geom_bodyid();
-        for (c, con) in d.contact().iter().enumerate() {
-            if con.efc_address < 0 {
-                continue;
-            }
-            let local = d.contact_force(c);
-            let fr = &con.frame;
-            let mut world = [0.0; 3];
-            for k in 0..3 {
-                world[k] = fr[k] * local[0] + fr[3 + k] * local[1] + fr[6 + k] * local[2];
-            }
-            // The contact force acts from geom1 on geom2 along the frame's normal.
-            let (b1, b2) = (
-                geom_body[con.geom1 as usize] as usize,
-                geom_body[con.geom2 as usize] as usize,
-            );
-            for k in 0..3 {
-                self.body_forces[b2][k] += world[k];
-                self.body_forces[b1][k] -= world[k];
-            }
-        }
+        crate::contact::net_body_forces(m, d, robot.ground_geom, &mut self.body_forces);
         let threshold = shared.task.terminations.contact_force_threshold;
         let xpos = d.xpos();
         for (i, &body) in robot.feet.iter().enumerate() {

@@ -1,0 +1,153 @@
+//! `anybipe eval`: runs an exported ONNX policy in the sim-to-sim twin and evaluates reality logs
+//! (F and SA), printing Table 2 and the safety verdict and writing the evaluation folder.
+use anybipe_eval::evaluation::{EVALUATION_FILE, FEEDBACK_FILE, TABLE_FILE};
+use anybipe_eval::homomorphic::TermReads;
+use anybipe_eval::{Request, evaluate};
+use anybipe_rewards::reflection::Reflection;
+use anybipe_sim::{RewardFn, TaskConfig};
+use anybipe_train::onnx::OnnxPolicy;
+use anybipe_train::trainer::REFLECTION_FILE;
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Arguments of `anybipe eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The policy (ONNX, as `anybipe train` exports it) to run in the twin. Optional with --log:
+    /// then only the logs are evaluated.
+    policy: Option<PathBuf>,
+    /// Task file: its [twin], [mapping] and [safety] sections configure the evaluation.
+    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
+    task: PathBuf,
+    /// Reward whose terms are re-measured: `reference` (the robot's human-engineered reward) or a
+    /// reward source file (*.rs), compiled and loaded inside the sandbox as for training.
+    #[arg(long, default_value = "reference")]
+    reward: String,
+    /// A real robot's state-tracker log (MCAP, docs/state-tracker-log.md); may be repeated.
+    #[arg(long = "log")]
+    logs: Vec<PathBuf>,
+    /// The training run folder, for the training column (its reward_reflection.json); default:
+    /// the policy's folder when it has one.
+    #[arg(long)]
+    training: Option<PathBuf>,
+    /// Terrain scenarios of the twin, comma-separated (`flat`, a tile type, `all`); overrides
+    /// [twin] terrains.
+    #[arg(long)]
+    terrains: Option<String>,
+    /// Evaluation folder (twin logs twin_<terrain>.mcap, evaluation.json, table2.md, feedback.md).
+    #[arg(long, default_value = "runs/eval")]
+    out: PathBuf,
+}
+
+/// The reward and what each of its terms reads.
+fn reward_for(args: &EvalArgs, robot: &str) -> Result<(Arc<dyn RewardFn>, TermReads)> {
+    if args.reward == "reference" {
+        let (Some(r), Some(src)) = (
+            anybipe_rewards::reference::for_robot(robot),
+            anybipe_rewards::reference::source_for_robot(robot),
+        ) else {
+            bail!(
+                "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give --reward <file.rs>"
+            );
+        };
+        let reads = anybipe_candidates::reads::fields_read(src)
+            .context("the built-in reference reward does not parse")?;
+        return Ok((Arc::new(r), reads));
+    }
+    if !args.reward.ends_with(".rs") {
+        bail!(
+            "--reward {}: give `reference` or a reward source file (*.rs)",
+            args.reward
+        );
+    }
+    let src = Path::new(&args.reward);
+    let source = std::fs::read_to_string(src)
+        .with_context(|| format!("reading --reward {}", src.display()))?;
+    let reads = anybipe_candidates::reads::fields_read(&source).unwrap_or_default();
+    let reward = crate::loading::compile_and_load(
+        src,
+        &source,
+        &args.out.join("reward"),
+        &args.out,
+        None,
+        64,
+    )?;
+    Ok((reward, reads))
+}
+
+/// Runs `anybipe eval`.
+pub fn run(args: EvalArgs) -> Result<()> {
+    if args.policy.is_none() && args.logs.is_empty() {
+        bail!("nothing to evaluate: give a policy (ONNX) to run in the twin, or --log <run.mcap>");
+    }
+    let path = crate::simulate::resolve(&args.task);
+    let (mut task, robot) = TaskConfig::load(&path)?;
+    if let Some(t) = &args.terrains {
+        let list: Vec<toml::Value> = t
+            .split(',')
+            .map(|s| toml::Value::String(s.trim().into()))
+            .collect();
+        task.twin
+            .get_or_insert_with(toml::Table::new)
+            .insert("terrains".into(), toml::Value::Array(list));
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let (reward, reads) = reward_for(&args, &robot.name)?;
+    let policy = match &args.policy {
+        Some(p) => Some(OnnxPolicy::load(p)?),
+        None => None,
+    };
+    let training_dir = args.training.clone().or_else(|| {
+        args.policy
+            .as_ref()
+            .and_then(|p| p.parent().map(Path::to_path_buf))
+    });
+    let training: Option<Reflection> = match &training_dir {
+        Some(dir) => {
+            let file = dir.join(REFLECTION_FILE);
+            match std::fs::read(&file) {
+                Ok(bytes) => Some(
+                    serde_json::from_slice(&bytes)
+                        .with_context(|| format!("{}: not a reward reflection", file.display()))?,
+                ),
+                Err(_) if args.training.is_none() => None,
+                Err(e) => bail!("--training: cannot read {}: {e}", file.display()),
+            }
+        }
+        None => None,
+    };
+    let t0 = std::time::Instant::now();
+    let eval = evaluate(&Request {
+        task: &task,
+        robot: &robot,
+        policy: policy.as_ref(),
+        reward: reward.as_ref(),
+        reads: &reads,
+        training: training.as_ref(),
+        logs: &args.logs,
+        out: &args.out,
+    })?;
+    println!("{}", eval.table2());
+    for w in eval.worlds() {
+        println!(
+            "SA {}: {}",
+            w.estimate.source,
+            w.verdict.light.name().to_uppercase()
+        );
+        for c in w.verdict.failed() {
+            println!("  {} ({} level): {}", c.name, c.level.name(), c.detail);
+        }
+    }
+    println!(
+        "verdict: {} ({:.1} s); wrote {}, {}, {} and the twin logs to {}",
+        eval.light().name().to_uppercase(),
+        t0.elapsed().as_secs_f64(),
+        EVALUATION_FILE,
+        TABLE_FILE,
+        FEEDBACK_FILE,
+        args.out.display()
+    );
+    Ok(())
+}

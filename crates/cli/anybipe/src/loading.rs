@@ -1,0 +1,53 @@
+//! Turning a reward source file into a loaded reward: validate and compile it into a folder, enter
+//! the sandbox (only `writable` stays writable), and load the library. Shared by `train` and
+//! `eval`; must run before any thread exists (the sandbox refuses otherwise).
+use anybipe_candidates::loaded::LoadedReward;
+use anybipe_candidates::sandbox::{self, Policy};
+use anybipe_candidates::{Prepared, prepare};
+use anyhow::{Context, Result, bail};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Compiles `source` (read from `src`) into `dir`, sandboxes this process and loads the library.
+pub fn compile_and_load(
+    src: &Path,
+    source: &str,
+    dir: &Path,
+    writable: &Path,
+    cpu_limit: Option<u64>,
+    memory_limit_gib: u64,
+) -> Result<Arc<LoadedReward>> {
+    let library = match prepare(source, dir)? {
+        Prepared::Ready { library, terms } => {
+            println!(
+                "reward {}: {} terms compiled ({})",
+                src.display(),
+                terms.len(),
+                terms.join(", ")
+            );
+            library
+        }
+        Prepared::Rejected { category, feedback } => {
+            bail!(
+                "--reward {}: rejected ({}):\n{feedback}",
+                src.display(),
+                category.label()
+            )
+        }
+    };
+    let out = std::path::absolute(writable)
+        .with_context(|| format!("resolving {}", writable.display()))?;
+    let proof = sandbox::enter(&Policy {
+        writable: vec![out],
+        cpu_seconds: cpu_limit.unwrap_or(u64::MAX),
+        address_space: memory_limit_gib.saturating_mul(1 << 30),
+        max_file_size: u64::MAX,
+        require_single_thread: true,
+    })?;
+    println!(
+        "sandbox entered (landlock {}; writable: {})",
+        proof.landlock,
+        writable.display()
+    );
+    Ok(Arc::new(LoadedReward::open(&library, &proof)?))
+}

@@ -1,0 +1,196 @@
+//! What a deployment can compute from its sensors: forward kinematics from the joint encoders and
+//! the IMU, and a leg-odometry estimate of the base velocity. The twin feeds the policy with it and
+//! F re-derives the same quantities from a log, so both read the world the same way.
+use anybipe_sim::RobotModel;
+use anybipe_sim::math::{quat_rotate, quat_rotate_inverse};
+use mujoco_rs::prelude::*;
+use std::sync::Arc;
+
+/// Feet closer than this (m) to the lowest foot count as on the ground when no contact sensor exists.
+pub const CONTACT_BAND: f64 = 0.015;
+
+/// Forward kinematics of the robot from encoder angles and the IMU orientation.
+pub struct Kinematics {
+    data: MjData<Arc<MjModel>>,
+    base_qpos_adr: usize,
+    joint_qpos: Vec<usize>,
+    feet: Vec<usize>,
+    offsets: Vec<[f64; 3]>,
+    /// Height of a foot's body above the ground when the robot stands in its default pose.
+    pub foot_stand_height: f64,
+}
+
+impl Kinematics {
+    /// Kinematics of a built robot model (joint vectors in policy order).
+    pub fn new(robot: &RobotModel) -> Self {
+        let mut k = Self {
+            data: MjData::new(robot.model.clone()),
+            base_qpos_adr: robot.base_qpos_adr,
+            joint_qpos: robot.joints.iter().map(|j| j.qpos_adr).collect(),
+            feet: robot.feet.clone(),
+            offsets: vec![[0.0; 3]; robot.feet.len()],
+            foot_stand_height: 0.0,
+        };
+        let defaults: Vec<f64> = robot.joints.iter().map(|j| j.default).collect();
+        let lowest = k
+            .feet_offsets([1.0, 0.0, 0.0, 0.0], &defaults)
+            .iter()
+            .map(|o| o[2])
+            .fold(f64::INFINITY, f64::min);
+        k.foot_stand_height = robot.robot.nominal_base_height + lowest;
+        k
+    }
+
+    /// Feet positions relative to the base origin in a world-aligned frame (m).
+    pub fn feet_offsets(&mut self, quat: [f64; 4], joint_pos: &[f64]) -> &[[f64; 3]] {
+        let b = self.base_qpos_adr;
+        {
+            let qpos = self.data.qpos_mut();
+            qpos[b..b + 3].copy_from_slice(&[0.0; 3]);
+            qpos[b + 3..b + 7].copy_from_slice(&quat);
+            for (adr, q) in self.joint_qpos.iter().zip(joint_pos) {
+                qpos[*adr] = *q;
+            }
+        }
+        self.data.kinematics();
+        let xpos = self.data.xpos();
+        for (o, &body) in self.offsets.iter_mut().zip(&self.feet) {
+            *o = xpos[body];
+        }
+        &self.offsets
+    }
+}
+
+/// What the estimator gives at one control step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimated {
+    /// Base linear velocity (m/s, base frame).
+    pub base_lin_vel: [f64; 3],
+    /// Base position (m, world frame): x, y integrated from the velocity, z the base height.
+    pub base_pos: [f64; 3],
+    /// Base height above the ground under the lowest foot (m).
+    pub base_height: f64,
+    /// Feet positions (m, world frame) and velocities (m/s, world frame).
+    pub feet_pos: Vec<[f64; 3]>,
+    pub feet_vel: Vec<[f64; 3]>,
+    /// Height of each foot's body above the estimated ground (m).
+    pub feet_height: Vec<f64>,
+    /// Which feet are on the ground (from the sensors when given, else from the kinematics).
+    pub contacts: Vec<bool>,
+}
+
+/// Leg odometry: a stance foot does not move, so the base moves opposite to the foot's motion
+/// relative to it. Low-pass filtered; held while no foot is on the ground.
+pub struct VelocityEstimator {
+    alpha: f64,
+    dt: f64,
+    foot_stand_height: f64,
+    prev: Option<(Vec<[f64; 3]>, Vec<bool>)>,
+    v_world: [f64; 3],
+    xy: [f64; 2],
+    prev_feet: Option<Vec<[f64; 3]>>,
+}
+
+impl VelocityEstimator {
+    /// An estimator at control period `dt` with filter weight `alpha` on the newest odometry.
+    pub fn new(alpha: f64, dt: f64, foot_stand_height: f64) -> Self {
+        Self {
+            alpha,
+            dt,
+            foot_stand_height,
+            prev: None,
+            v_world: [0.0; 3],
+            xy: [0.0; 2],
+            prev_feet: None,
+        }
+    }
+
+    /// One control step: IMU orientation, feet offsets from [`Kinematics::feet_offsets`] and the
+    /// contact sensors if the platform has them.
+    pub fn update(
+        &mut self,
+        quat: [f64; 4],
+        offsets: &[[f64; 3]],
+        sensed: Option<&[bool]>,
+    ) -> Estimated {
+        let lowest = offsets.iter().map(|o| o[2]).fold(f64::INFINITY, f64::min);
+        let contacts: Vec<bool> = match sensed {
+            Some(c) => c.to_vec(),
+            None => offsets
+                .iter()
+                .map(|o| o[2] - lowest < CONTACT_BAND)
+                .collect(),
+        };
+        if let Some((prev, prev_contacts)) = &self.prev {
+            let mut sum = [0.0; 3];
+            let mut n = 0.0;
+            for i in 0..offsets.len() {
+                if contacts[i] && prev_contacts[i] {
+                    for k in 0..3 {
+                        sum[k] -= (offsets[i][k] - prev[i][k]) / self.dt;
+                    }
+                    n += 1.0;
+                }
+            }
+            if n > 0.0 {
+                for k in 0..3 {
+                    self.v_world[k] += self.alpha * (sum[k] / n - self.v_world[k]);
+                }
+            }
+        }
+        self.prev = Some((offsets.to_vec(), contacts.clone()));
+        self.xy[0] += self.v_world[0] * self.dt;
+        self.xy[1] += self.v_world[1] * self.dt;
+        let stance_low = offsets
+            .iter()
+            .zip(&contacts)
+            .filter(|(_, c)| **c)
+            .map(|(o, _)| o[2])
+            .fold(f64::INFINITY, f64::min);
+        let low = if stance_low.is_finite() {
+            stance_low
+        } else {
+            lowest
+        };
+        let base_height = self.foot_stand_height - low;
+        let base_pos = [self.xy[0], self.xy[1], base_height];
+        let feet_pos: Vec<[f64; 3]> = offsets
+            .iter()
+            .map(|o| [base_pos[0] + o[0], base_pos[1] + o[1], base_pos[2] + o[2]])
+            .collect();
+        let feet_vel = match &self.prev_feet {
+            Some(p) => feet_pos
+                .iter()
+                .zip(p)
+                .map(|(a, b)| {
+                    [
+                        (a[0] - b[0]) / self.dt,
+                        (a[1] - b[1]) / self.dt,
+                        (a[2] - b[2]) / self.dt,
+                    ]
+                })
+                .collect(),
+            None => vec![[0.0; 3]; feet_pos.len()],
+        };
+        self.prev_feet = Some(feet_pos.clone());
+        Estimated {
+            base_lin_vel: quat_rotate_inverse(quat, self.v_world),
+            base_pos,
+            base_height,
+            feet_height: feet_pos.iter().map(|p| p[2]).collect(),
+            feet_pos,
+            feet_vel,
+            contacts,
+        }
+    }
+}
+
+/// Projected gravity (base frame) of an orientation.
+pub fn projected_gravity(quat: [f64; 4]) -> [f64; 3] {
+    quat_rotate_inverse(quat, [0.0, 0.0, -1.0])
+}
+
+/// Rotates a base-frame vector into the world frame.
+pub fn to_world(quat: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    quat_rotate(quat, v)
+}
