@@ -55,6 +55,10 @@ pub struct DesignArgs {
     /// Name of the best candidate of the previous round (its folder name).
     #[arg(long, requires = "previous")]
     best: Option<String>,
+    /// The `anybipe eval` folder of the best candidate's policy: its feedback.md (twin and reality
+    /// per-term gaps, unmeasurable terms, failed safety checks) goes into the feedback prompt.
+    #[arg(long, requires = "previous")]
+    evaluation: Option<PathBuf>,
     /// Seed of the offline designer.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -93,7 +97,12 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
 }
 
 /// The feedback of a later iteration and the best candidate's code.
-fn feedback_context(previous: &Path, trained: &Path, best: &str) -> Result<FeedbackContext> {
+fn feedback_context(
+    previous: &Path,
+    trained: &Path,
+    best: &str,
+    evaluation: Option<&Path>,
+) -> Result<FeedbackContext> {
     let round: RoundReport = read_json(&previous.join("round.json"))?;
     let best_report = round
         .candidates
@@ -126,7 +135,18 @@ fn feedback_context(previous: &Path, trained: &Path, best: &str) -> Result<Feedb
         best_score: selection["score"].as_f64().unwrap_or(0.0),
         reflection,
         e_train: selection["e_train"].as_f64().unwrap_or(0.0),
-        evaluation: None,
+        evaluation: match evaluation {
+            Some(dir) => {
+                let file = dir.join(anybipe_eval::evaluation::FEEDBACK_FILE);
+                Some(std::fs::read_to_string(&file).with_context(|| {
+                    format!(
+                        "--evaluation: reading {} (written by `anybipe eval`)",
+                        file.display()
+                    )
+                })?)
+            }
+            None => None,
+        },
         failures,
     })
 }
@@ -188,7 +208,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     std::fs::write(prompt_dir.join("system.md"), &system)?;
     std::fs::write(prompt_dir.join("task.md"), &task_text)?;
     let feedback = match (&args.previous, &args.trained, &args.best) {
-        (Some(p), Some(t), Some(b)) => Some(feedback_context(p, t, b)?),
+        (Some(p), Some(t), Some(b)) => Some(feedback_context(p, t, b, args.evaluation.as_deref())?),
         _ => None,
     };
     let last = match &feedback {

@@ -450,6 +450,18 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
         run.as_str(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
+    // Module 3 on the trained best: its evaluation goes into the next prompt too.
+    let eval = tmp("cli_design_iter1_eval");
+    let policy = format!("{run}/policy.onnx");
+    let o = anybipe(&[
+        "eval",
+        policy.as_str(),
+        "--reward",
+        best.as_str(),
+        "--out",
+        eval.as_str(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
     let second = tmp("cli_design_iter2");
     let o = anybipe(&[
         "design",
@@ -459,6 +471,8 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
         run.as_str(),
         "--best",
         "offline00",
+        "--evaluation",
+        eval.as_str(),
         "--k",
         "2",
         "--out",
@@ -477,6 +491,12 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
     );
     assert!(
         feedback.contains("tracking_lin_vel: [") && feedback.contains("gt_success: ["),
+        "{feedback}"
+    );
+    assert!(
+        feedback.contains(
+            "Homomorphic evaluation: the policy ran in one world outside training (twin:flat)"
+        ) && feedback.contains("Safety check SA"),
         "{feedback}"
     );
     let o = anybipe(&[

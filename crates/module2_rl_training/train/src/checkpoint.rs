@@ -166,3 +166,40 @@ impl Checkpoint {
             .map(|(_, p)| p)
     }
 }
+
+/// Writes the actor of `ac` as ONNX with the observation normaliser folded in (input `obs`,
+/// output `actions`, the observation names in the metadata): what the trainer exports at the end.
+pub fn export_policy(
+    path: &Path,
+    ac: &ActorCritic,
+    obs_norm: &Normalizer,
+    obs_names: &[String],
+) -> Result<(), TrainError> {
+    use crate::onnx::{ActorExport, OnnxActivation, export_actor};
+    let (mean, std) = obs_norm.mean_and_std();
+    export_actor(
+        path,
+        &ActorExport {
+            sizes: &ac.actor.sizes,
+            activation: match ac.actor.activation {
+                Activation::Elu => OnnxActivation::Elu,
+                Activation::Tanh => OnnxActivation::Tanh,
+                Activation::Relu => OnnxActivation::Relu,
+            },
+            params: ac.actor_params(),
+            obs_mean: &mean,
+            obs_std: &std,
+            eps: obs_norm.eps,
+            obs_clip: None,
+            input_names_doc: obs_names,
+        },
+    )?;
+    Ok(())
+}
+
+impl Checkpoint {
+    /// Exports this checkpoint's policy as ONNX (as `anybipe train` does at the end of a run).
+    pub fn export_onnx(&self, path: &Path) -> Result<(), TrainError> {
+        export_policy(path, &self.ac, &self.obs_norm, &self.obs_names)
+    }
+}

@@ -5,7 +5,6 @@ use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::nn::Par;
 use crate::normalizer::Normalizer;
-use crate::onnx::{ActorExport, OnnxActivation, export_actor};
 use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
 use crate::reference::ReferencePolicy;
 use crate::tensorboard::EventWriter;
@@ -97,14 +96,6 @@ pub struct Trainer {
     reflection: Reflection,
     /// Per-second episode means of the terms and monitor terms of the last iteration that ended episodes.
     last_means: Option<(Vec<f64>, Vec<f64>)>,
-}
-
-fn onnx_activation(a: crate::nn::Activation) -> OnnxActivation {
-    match a {
-        crate::nn::Activation::Elu => OnnxActivation::Elu,
-        crate::nn::Activation::Tanh => OnnxActivation::Tanh,
-        crate::nn::Activation::Relu => OnnxActivation::Relu,
-    }
 }
 
 impl Trainer {
@@ -583,21 +574,7 @@ impl Trainer {
 
     /// Exports the actor with the observation normaliser folded in (input `obs`, output `actions`).
     pub fn export_onnx(&self, path: &Path) -> Result<(), TrainError> {
-        let (mean, std) = self.obs_norm.mean_and_std();
-        export_actor(
-            path,
-            &ActorExport {
-                sizes: &self.ac.actor.sizes,
-                activation: onnx_activation(self.ac.actor.activation),
-                params: self.ac.actor_params(),
-                obs_mean: &mean,
-                obs_std: &std,
-                eps: self.obs_norm.eps,
-                obs_clip: None,
-                input_names_doc: &self.env.layout().policy,
-            },
-        )?;
-        Ok(())
+        crate::checkpoint::export_policy(path, &self.ac, &self.obs_norm, &self.env.layout().policy)
     }
 
     /// The deterministic action (actor mean) for a raw observation batch, as the ONNX file computes it.

@@ -100,6 +100,9 @@ pub struct TwinConfig {
     pub encoder_noise: f64,
     pub encoder_vel_noise: f64,
     pub encoder_counts: u32,
+    /// An accelerometer in the IMU (the estimator fuses it) and its noise (m/s^2, std).
+    pub accelerometer: bool,
+    pub acc_noise: f64,
     /// Foot contact sensors on the platform (the log then carries `foot_contacts`).
     pub foot_contact_sensors: bool,
     /// Solver and contact softness (MuJoCo solref time constant and damping ratio on every geom).
@@ -141,6 +144,8 @@ impl Default for TwinConfig {
             encoder_noise: 0.001,
             encoder_vel_noise: 0.02,
             encoder_counts: 16384,
+            accelerometer: true,
+            acc_noise: 0.05,
             foot_contact_sensors: false,
             solver: Solver::Pgs,
             contact_timeconst: 0.03,

@@ -6,6 +6,9 @@ use anybipe_sim::math::{quat_rotate, quat_rotate_inverse};
 use mujoco_rs::prelude::*;
 use std::sync::Arc;
 
+/// Standard gravity (m/s^2).
+pub const GRAVITY: f64 = 9.81;
+
 /// Feet closer than this (m) to the lowest foot count as on the ground when no contact sensor exists.
 pub const CONTACT_BAND: f64 = 0.015;
 
@@ -79,13 +82,17 @@ pub struct Estimated {
     pub contacts: Vec<bool>,
 }
 
-/// Leg odometry: a stance foot does not move, so the base moves opposite to the foot's motion
-/// relative to it. Low-pass filtered; held while no foot is on the ground.
+/// Leg odometry fused with the accelerometer: a stance foot does not move, so the base moves
+/// opposite to the foot's motion relative to it. Where the IMU gives acceleration, the estimate is
+/// predicted with it every step and pulled towards the odometry while a foot stands; without one
+/// it is the low-pass filtered odometry, held while no foot is on the ground. A foot counts as
+/// standing from its third step on the ground (touchdown impacts and slips spoil the first ones).
 pub struct VelocityEstimator {
     alpha: f64,
     dt: f64,
     foot_stand_height: f64,
-    prev: Option<(Vec<[f64; 3]>, Vec<bool>)>,
+    prev: Option<Vec<[f64; 3]>>,
+    stance_steps: Vec<u32>,
     v_world: [f64; 3],
     xy: [f64; 2],
     prev_feet: Option<Vec<[f64; 3]>>,
@@ -99,17 +106,19 @@ impl VelocityEstimator {
             dt,
             foot_stand_height,
             prev: None,
+            stance_steps: Vec::new(),
             v_world: [0.0; 3],
             xy: [0.0; 2],
             prev_feet: None,
         }
     }
 
-    /// One control step: IMU orientation, feet offsets from [`Kinematics::feet_offsets`] and the
-    /// contact sensors if the platform has them.
+    /// One control step: IMU orientation and acceleration (specific force, base frame) if it has
+    /// one, feet offsets from [`Kinematics::feet_offsets`] and the contact sensors if any.
     pub fn update(
         &mut self,
         quat: [f64; 4],
+        acc: Option<[f64; 3]>,
         offsets: &[[f64; 3]],
         sensed: Option<&[bool]>,
     ) -> Estimated {
@@ -121,24 +130,34 @@ impl VelocityEstimator {
                 .map(|o| o[2] - lowest < CONTACT_BAND)
                 .collect(),
         };
-        if let Some((prev, prev_contacts)) = &self.prev {
+        self.stance_steps.resize(offsets.len(), 0);
+        for (n, c) in self.stance_steps.iter_mut().zip(&contacts) {
+            *n = if *c { n.saturating_add(1) } else { 0 };
+        }
+        if let Some(a) = acc {
+            let aw = quat_rotate(quat, a);
+            self.v_world[0] += aw[0] * self.dt;
+            self.v_world[1] += aw[1] * self.dt;
+            self.v_world[2] += (aw[2] - GRAVITY) * self.dt;
+        }
+        if let Some(prev) = &self.prev {
             let mut sum = [0.0; 3];
             let mut n = 0.0;
-            for i in 0..offsets.len() {
-                if contacts[i] && prev_contacts[i] {
-                    for k in 0..3 {
-                        sum[k] -= (offsets[i][k] - prev[i][k]) / self.dt;
+            for (i, off) in offsets.iter().enumerate() {
+                if self.stance_steps[i] >= 3 {
+                    for (s, (o, p)) in sum.iter_mut().zip(off.iter().zip(&prev[i])) {
+                        *s -= (o - p) / self.dt;
                     }
                     n += 1.0;
                 }
             }
             if n > 0.0 {
-                for k in 0..3 {
-                    self.v_world[k] += self.alpha * (sum[k] / n - self.v_world[k]);
+                for (v, s) in self.v_world.iter_mut().zip(sum) {
+                    *v += self.alpha * (s / n - *v);
                 }
             }
         }
-        self.prev = Some((offsets.to_vec(), contacts.clone()));
+        self.prev = Some(offsets.to_vec());
         self.xy[0] += self.v_world[0] * self.dt;
         self.xy[1] += self.v_world[1] * self.dt;
         let stance_low = offsets
@@ -188,9 +207,4 @@ impl VelocityEstimator {
 /// Projected gravity (base frame) of an orientation.
 pub fn projected_gravity(quat: [f64; 4]) -> [f64; 3] {
     quat_rotate_inverse(quat, [0.0, 0.0, -1.0])
-}
-
-/// Rotates a base-frame vector into the world frame.
-pub fn to_world(quat: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    quat_rotate(quat, v)
 }

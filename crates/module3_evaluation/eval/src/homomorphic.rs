@@ -278,6 +278,7 @@ pub fn estimate(
     let mut last_cmd = [f64::NAN; 3];
     let mut since_change = 0.0;
     let gait = ctx.task.observations.gait_clock;
+    let mut est_err = (0.0f64, 0.0f64);
     for (k, rec) in log.steps.iter().enumerate() {
         let q: Vec<f64> = joints.iter().map(|&i| rec.joint_pos[i]).collect();
         let quat = rec.imu.quat;
@@ -286,7 +287,13 @@ pub fn estimate(
             let c = rec.foot_contacts.as_ref().expect("checked above");
             feet.iter().map(|&i| c[i]).collect()
         });
-        let e = est.update(quat, &offsets, sensed.as_deref());
+        let e = est.update(quat, rec.imu.acc, &offsets, sensed.as_deref());
+        // In a simulator's log, how far the estimate is from the truth (a sim-to-real figure).
+        if let Some(truth) = log.sim.get(k) {
+            let d = e.base_lin_vel[0] - truth.base_lin_vel[0];
+            est_err.0 += d * d;
+            est_err.1 += 1.0;
+        }
         st.episode_step = k as u32 + 1;
         st.episode_time = rec.t as f32;
         st.base_quat = quat.map(|x| x as f32);
@@ -445,6 +452,14 @@ pub fn estimate(
             unit: "s".into(),
         },
     );
+    if est_err.1 > 0.0 && map.source("base_lin_vel") == Source::Estimator {
+        out_figures.push(Figure {
+            name: "velocity estimate error (RMS, forward)".into(),
+            value: (est_err.0 / est_err.1).sqrt(),
+            target: 0.0,
+            unit: "m/s".into(),
+        });
+    }
     Ok(WorldEstimate {
         source: log.meta.source.clone(),
         planned_s: planned,

@@ -403,6 +403,7 @@ impl Twin<'_> {
         let mut fell: Option<(f64, String)> = None;
         let mut physics_step = 0usize;
         let mut fall_logged = false;
+        let mut prev_v_world = [0.0f64; 3];
         for k in 0..steps {
             let t = k as f64 * control_dt;
             // What the robot measures.
@@ -431,8 +432,17 @@ impl Twin<'_> {
             let sensed: Option<Vec<bool>> = cfg
                 .foot_contact_sensors
                 .then(|| foot_forces.iter().map(|f| f[2] > threshold).collect());
+            // Accelerometer: specific force in the base frame over the last control step.
+            let v_world = [qvel[v], qvel[v + 1], qvel[v + 2]];
+            let acc = cfg.accelerometer.then(|| {
+                let a = [0, 1, 2].map(|i| (v_world[i] - prev_v_world[i]) / control_dt);
+                let f =
+                    quat_rotate_inverse(quat_true, [a[0], a[1], a[2] + crate::estimator::GRAVITY]);
+                f.map(|x| x + cfg.acc_noise * gaussian(&mut rng))
+            });
+            prev_v_world = v_world;
             let offsets = kin.feet_offsets(quat, &enc).to_vec();
-            let e = est.update(quat, &offsets, sensed.as_deref());
+            let e = est.update(quat, acc, &offsets, sensed.as_deref());
             let grav = projected_gravity(quat);
             let cmd = command_at(&schedule, t);
             let phase = if gait_period > 0.0 {
@@ -459,11 +469,7 @@ impl Twin<'_> {
             let hw_vec = |x: &[f64]| hw.iter().map(|&i| x[i]).collect::<Vec<f64>>();
             log.step(&StepRecord {
                 t,
-                imu: Imu {
-                    quat,
-                    gyro,
-                    acc: None,
-                },
+                imu: Imu { quat, gyro, acc },
                 joint_pos: hw_vec(&enc),
                 joint_vel: hw_vec(&enc_vel),
                 joint_torque: hw_vec(&torques),

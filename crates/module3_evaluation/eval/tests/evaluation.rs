@@ -559,3 +559,110 @@ fn the_feedback_text_matches_its_snapshot() {
     );
     assert_eq!(eval.light(), Light::Red);
 }
+
+#[test]
+fn every_terrain_type_of_a_grid_task_is_a_scenario() {
+    let (task, robot) = task(
+        "pointfoot_rough",
+        "[twin]\nterrains = [\"all\"]\nschedule = [{ duration_s = 0.5, command = [0.5, 0.0, 0.0] }]\n",
+    );
+    let cfg = TwinConfig::from_task(&task.path, task.twin.as_ref()).unwrap();
+    let names = anybipe_eval::twin::scenarios(&cfg, &task).unwrap();
+    assert_eq!(names[0], "flat");
+    assert!(
+        names.len() >= 4 && names.contains(&"stairs_up".to_string()),
+        "{names:?}"
+    );
+    let (layout_names, n) = layout(&task, &robot);
+    let out = dir("terrains");
+    let p = out.join("zero.onnx");
+    linear_policy(&p, &layout_names, n, |_, _| 0.0);
+    let policy = OnnxPolicy::load(&p).unwrap();
+    let twin = Twin {
+        task: &task,
+        robot: &robot,
+        config: &cfg,
+        policy: &policy,
+    };
+    let mut starts = Vec::new();
+    for s in &names {
+        let run = twin.run(s, &out).unwrap();
+        let log = Log::read(&run.log).unwrap();
+        assert_eq!(log.meta.source, format!("twin:{s}"));
+        starts.push((s.clone(), log.sim[0].base_pos));
+    }
+    // Each scenario starts on its own tile: the robot is placed at different spots of the grid.
+    for (i, (a, pa)) in starts.iter().enumerate() {
+        for (b, pb) in &starts[i + 1..] {
+            assert!(
+                (pa[0] - pb[0]).abs() + (pa[1] - pb[1]).abs() > 1.0,
+                "{a} and {b} start at the same spot"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_mapping_covers_every_catalog_field() {
+    let fields: Vec<String> = anybipe_state::catalog_fields()
+        .into_iter()
+        .map(|f| f.name)
+        .collect();
+    let mapped: Vec<String> = anybipe_eval::mapping::FIELDS
+        .iter()
+        .map(|(f, _)| f.to_string())
+        .collect();
+    assert_eq!(
+        mapped, fields,
+        "mapping.rs lists every State field, in catalog order"
+    );
+}
+
+#[test]
+fn the_estimator_follows_a_stance_foot_and_the_accelerometer() {
+    use anybipe_eval::estimator::{GRAVITY, VelocityEstimator};
+    // The base moves forward at 0.8 m/s over a standing foot: the foot moves backward relative to it.
+    let dt = 0.02;
+    let mut est = VelocityEstimator::new(0.2, dt, 0.03);
+    let mut last = None;
+    for k in 0..200 {
+        let x = -0.8 * dt * k as f64;
+        let offsets = [[x, 0.1, -0.6], [0.0, -0.1, -0.45]];
+        last = Some(est.update(
+            [1.0, 0.0, 0.0, 0.0],
+            Some([0.0, 0.0, GRAVITY]),
+            &offsets,
+            None,
+        ));
+    }
+    let e = last.unwrap();
+    assert!(
+        (e.base_lin_vel[0] - 0.8).abs() < 1e-6,
+        "{:?}",
+        e.base_lin_vel
+    );
+    assert_eq!(e.contacts, [true, false]);
+    assert!((e.base_height - 0.63).abs() < 1e-9);
+    // In flight (no foot near the ground is standing long enough) the accelerometer carries it:
+    // a constant forward acceleration of 1 m/s^2 for 10 steps adds 0.2 m/s.
+    let mut est = VelocityEstimator::new(0.2, dt, 0.03);
+    for _ in 0..10 {
+        est.update(
+            [1.0, 0.0, 0.0, 0.0],
+            Some([1.0, 0.0, GRAVITY]),
+            &[[0.0, 0.0, -0.6]],
+            Some(&[false]),
+        );
+    }
+    let e = est.update(
+        [1.0, 0.0, 0.0, 0.0],
+        Some([0.0, 0.0, GRAVITY]),
+        &[[0.0, 0.0, -0.6]],
+        Some(&[false]),
+    );
+    assert!(
+        (e.base_lin_vel[0] - 0.2).abs() < 1e-9,
+        "{:?}",
+        e.base_lin_vel
+    );
+}
