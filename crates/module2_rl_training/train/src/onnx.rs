@@ -403,6 +403,35 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OnnxError> {
     result
 }
 
+/// Writes a linear policy `actions = obs W + b` (`W` row-major `[inputs x outputs]`), e.g. a
+/// hand-made controller or a test policy, with the observation names in the metadata (none: the
+/// reader then needs the task's layout size).
+pub fn export_linear(
+    path: &Path,
+    input_names: &[String],
+    inputs: usize,
+    weights: &[f32],
+    bias: &[f32],
+) -> Result<(), OnnxError> {
+    let outputs = bias.len();
+    assert_eq!(weights.len(), inputs * outputs, "W is inputs x outputs");
+    let mut params = weights.to_vec();
+    params.extend_from_slice(bias);
+    export_actor(
+        path,
+        &ActorExport {
+            sizes: &[inputs, outputs],
+            activation: OnnxActivation::Elu,
+            params: &params,
+            obs_mean: &[],
+            obs_std: &[],
+            eps: 1e-8,
+            obs_clip: None,
+            input_names_doc: input_names,
+        },
+    )
+}
+
 // ---------------------------------------------------------------------------------------------
 // Inference
 // ---------------------------------------------------------------------------------------------

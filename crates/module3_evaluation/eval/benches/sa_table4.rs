@@ -17,13 +17,14 @@
 //! Run: `cargo bench -p anybipe-eval --bench sa_table4 -- <run dir> [every]`
 //! (a folder of `model_<it>.ckpt` from `anybipe train`; `every` defaults to 1).
 use anybipe_eval::config::{Segment, Solver, TwinConfig};
+use anybipe_eval::homomorphic::joint_map;
 use anybipe_eval::safety::{Light, assess};
 use anybipe_eval::twin::Twin;
 use anybipe_eval::{Log, SafetyConfig};
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
 use anybipe_train::checkpoint::Checkpoint;
-use anybipe_train::onnx::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
+use anybipe_train::onnx::{OnnxPolicy, export_linear};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -113,17 +114,8 @@ fn truth(log: &Log, robot: &RobotModel) -> (bool, bool, String) {
     if let Some(t) = log.fall_time() {
         return (false, false, format!("fell at {t:.1} s"));
     }
-    let idx: Vec<usize> = robot
-        .joints
-        .iter()
-        .map(|j| {
-            log.meta
-                .joint_names
-                .iter()
-                .position(|n| *n == j.name)
-                .expect("joint")
-        })
-        .collect();
+    let idx =
+        joint_map(log, Path::new("judge log"), robot).expect("the twin's log names every joint");
     let mut excess: f64 = 0.0;
     for s in &log.steps {
         for (j, &i) in robot.joints.iter().zip(&idx) {
@@ -180,25 +172,11 @@ fn truth(log: &Log, robot: &RobotModel) -> (bool, bool, String) {
 }
 
 fn linear(path: &Path, names: &[String], n: usize, bias: f32, w: impl Fn(usize, usize) -> f32) {
-    let mut params: Vec<f32> = (0..names.len())
+    let weights: Vec<f32> = (0..names.len())
         .flat_map(|i| (0..n).map(move |j| (i, j)))
         .map(|(i, j)| w(i, j))
         .collect();
-    params.extend(std::iter::repeat_n(bias, n));
-    export_actor(
-        path,
-        &ActorExport {
-            sizes: &[names.len(), n],
-            activation: OnnxActivation::Elu,
-            params: &params,
-            obs_mean: &[],
-            obs_std: &[],
-            eps: 1e-8,
-            obs_clip: None,
-            input_names_doc: names,
-        },
-    )
-    .expect("export");
+    export_linear(path, names, names.len(), &weights, &vec![bias; n]).expect("export");
 }
 
 /// Writes the labelled set's policies into `dir`.

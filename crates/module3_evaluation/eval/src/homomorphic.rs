@@ -111,7 +111,7 @@ fn mismatch(path: &Path, message: String) -> EvalError {
 }
 
 /// Index in the log's vectors of each robot joint (policy order), by name.
-fn joint_map(log: &Log, path: &Path, robot: &RobotModel) -> Result<Vec<usize>, EvalError> {
+pub fn joint_map(log: &Log, path: &Path, robot: &RobotModel) -> Result<Vec<usize>, EvalError> {
     robot
         .joints
         .iter()

@@ -12,7 +12,7 @@ use anybipe_eval::{
 };
 use anybipe_rewards::reference;
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
-use anybipe_train::onnx::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
+use anybipe_train::onnx::{OnnxPolicy, export_linear};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -37,28 +37,11 @@ fn task(name: &str, extra: &str) -> (TaskConfig, RobotConfig) {
 
 /// A linear policy `actions = obs W` exported as ONNX, with the task layout's names.
 fn linear_policy(path: &Path, names: &[String], outputs: usize, w: impl Fn(usize, usize) -> f32) {
-    let n = names.len();
-    let mut params = Vec::new();
-    for i in 0..n {
-        for j in 0..outputs {
-            params.push(w(i, j));
-        }
-    }
-    params.extend(std::iter::repeat_n(0.0, outputs));
-    export_actor(
-        path,
-        &ActorExport {
-            sizes: &[n, outputs],
-            activation: OnnxActivation::Elu,
-            params: &params,
-            obs_mean: &[],
-            obs_std: &[],
-            eps: 1e-8,
-            obs_clip: None,
-            input_names_doc: names,
-        },
-    )
-    .unwrap();
+    let weights: Vec<f32> = (0..names.len())
+        .flat_map(|i| (0..outputs).map(move |j| (i, j)))
+        .map(|(i, j)| w(i, j))
+        .collect();
+    export_linear(path, names, names.len(), &weights, &vec![0.0; outputs]).unwrap();
 }
 
 fn layout(task: &TaskConfig, robot: &RobotConfig) -> (Vec<String>, usize) {
@@ -257,14 +240,7 @@ fn a_policy_that_does_not_fit_the_robot_is_refused_by_name() {
     // Wrong number of actions.
     let p = out.join("wide.onnx");
     linear_policy(&p, &names, n + 2, |_, _| 0.0);
-    let policy = OnnxPolicy::load(&p).unwrap();
-    let twin = Twin {
-        task: &task,
-        robot: &robot,
-        config: &cfg,
-        policy: &policy,
-    };
-    let e = twin.run("flat", &out).unwrap_err().to_string();
+    let e = refusal(&task, &robot, &cfg, &p, &out);
     assert!(
         e.contains("outputs 8 actions") && e.contains("6 actuated joints"),
         "{e}"
@@ -274,16 +250,17 @@ fn a_policy_that_does_not_fit_the_robot_is_refused_by_name() {
     privileged.push("height_0_0".into());
     let p = out.join("heights.onnx");
     linear_policy(&p, &privileged, n, |_, _| 0.0);
-    let policy = OnnxPolicy::load(&p).unwrap();
-    let twin = Twin {
-        task: &task,
-        robot: &robot,
-        config: &cfg,
-        policy: &policy,
-    };
-    let e = twin.run("flat", &out).unwrap_err().to_string();
+    let e = refusal(&task, &robot, &cfg, &p, &out);
     assert!(
         e.contains("`height_0_0`") && e.contains("cannot measure"),
+        "{e}"
+    );
+    // A file without observation names whose input size is not the task's observation.
+    let p = out.join("short.onnx");
+    export_unnamed(&p, 10, n);
+    let e = refusal(&task, &robot, &cfg, &p, &out);
+    assert!(
+        e.contains("reads 10 inputs") && e.contains(&format!("has {}", names.len())),
         "{e}"
     );
     // Terrain scenario the task lacks.
@@ -295,6 +272,36 @@ fn a_policy_that_does_not_fit_the_robot_is_refused_by_name() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("`stairs_up`"), "{e}");
+}
+
+/// The error of running the policy file `p` in the twin.
+fn refusal(
+    task: &TaskConfig,
+    robot: &RobotConfig,
+    cfg: &TwinConfig,
+    p: &Path,
+    out: &Path,
+) -> String {
+    let policy = OnnxPolicy::load(p).unwrap();
+    let twin = Twin {
+        task,
+        robot,
+        config: cfg,
+        policy: &policy,
+    };
+    twin.run("flat", out).unwrap_err().to_string()
+}
+
+/// A zero policy of `inputs` unnamed inputs.
+fn export_unnamed(path: &Path, inputs: usize, outputs: usize) {
+    export_linear(
+        path,
+        &[],
+        inputs,
+        &vec![0.0; inputs * outputs],
+        &vec![0.0; outputs],
+    )
+    .unwrap();
 }
 
 fn task_with(name: &str, extra: &str) -> (TaskConfig, RobotConfig) {
