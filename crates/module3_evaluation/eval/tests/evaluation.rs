@@ -673,3 +673,37 @@ fn the_estimator_follows_a_stance_foot_and_the_accelerometer() {
         e.base_lin_vel
     );
 }
+
+#[test]
+fn a_humanoid_with_a_gait_clock_runs_in_the_twin() {
+    // h1 reads a gait clock and no base velocity; under PD alone it falls (README), which SA names.
+    let (task, robot) = task("h1_flat", QUIET_TWIN);
+    let (names, n) = layout(&task, &robot);
+    assert!(
+        names.contains(&"gait_sin".to_string())
+            && !names.iter().any(|x| x.starts_with("base_lin_vel"))
+    );
+    let out = dir("h1_zero");
+    let p = out.join("zero.onnx");
+    linear_policy(&p, &names, n, |_, _| 0.0);
+    let policy = OnnxPolicy::load(&p).unwrap();
+    let reward = reference::for_robot("h1").unwrap();
+    let eval = evaluate(&Request {
+        task: &task,
+        robot: &robot,
+        policy: Some(&policy),
+        reward: &reward,
+        reads: &reads_of("h1"),
+        training: None,
+        logs: &[],
+        out: &out,
+    })
+    .unwrap();
+    let w = &eval.twin[0];
+    assert!(w.estimate.fell && w.estimate.survival_s < 3.0);
+    assert_eq!(w.verdict.light, Light::Red);
+    assert_eq!(w.verdict.failed().next().unwrap().name, "fall");
+    let log = Log::read(&w.log).unwrap();
+    assert_eq!(log.meta.joint_names.len(), 10);
+    assert!(log.events.iter().any(|e| e.kind == EventKind::Fall));
+}
