@@ -38,6 +38,9 @@ pub struct EvalArgs {
     /// Evaluation folder (twin logs twin_<terrain>.mcap, evaluation.json, table2.md, feedback.md).
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
+    /// Replace an evaluation already in --out (otherwise it is kept and the command refuses).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// The reward and what each of its terms reads.
@@ -80,6 +83,13 @@ fn reward_for(args: &EvalArgs, robot: &str) -> Result<(Arc<dyn RewardFn>, TermRe
 pub fn run(args: EvalArgs) -> Result<()> {
     if args.policy.is_none() && args.logs.is_empty() {
         bail!("nothing to evaluate: give a policy (ONNX) to run in the twin, or --log <run.mcap>");
+    }
+    let existing = args.out.join(EVALUATION_FILE);
+    if existing.exists() && !args.overwrite {
+        bail!(
+            "{} already holds an evaluation; choose another --out or pass --overwrite",
+            args.out.display()
+        );
     }
     let path = crate::simulate::resolve(&args.task);
     let (mut task, robot) = TaskConfig::load(&path)?;

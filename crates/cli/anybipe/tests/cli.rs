@@ -551,6 +551,13 @@ fn eval_runs_the_twin_with_a_compiled_reward_and_writes_table_2() {
     ] {
         assert!(Path::new(&out).join(f).is_file(), "{f}");
     }
+    // A second evaluation into the same folder keeps the first unless told otherwise.
+    let o = anybipe(&["eval", WALK, "--out", out.as_str()]);
+    assert!(
+        !o.status.success() && text(&o).contains("already holds an evaluation"),
+        "{}",
+        text(&o)
+    );
     // The twin's own log evaluates as a deployment log (no policy).
     let log = format!("{out}/twin_flat.mcap");
     let o = anybipe(&[
