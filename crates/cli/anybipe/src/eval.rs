@@ -38,6 +38,11 @@ pub struct EvalArgs {
     /// Evaluation folder (twin logs twin_<terrain>.mcap, evaluation.json, table2.md, feedback.md).
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
+    /// Instead of one evaluation: the twin once matched to training, once per difference of
+    /// [twin] switched on alone, and once with all, to see which difference breaks the policy
+    /// (flat ground; writes sweep.md and sweep.json).
+    #[arg(long, requires = "policy", conflicts_with = "logs")]
+    sweep: bool,
     /// Replace an evaluation already in --out (otherwise it is kept and the command refuses).
     #[arg(long)]
     overwrite: bool,
@@ -129,6 +134,27 @@ pub fn run(args: EvalArgs) -> Result<()> {
         None => None,
     };
     let t0 = std::time::Instant::now();
+    if args.sweep {
+        let policy = policy
+            .as_ref()
+            .expect("clap requires a policy with --sweep");
+        let rows =
+            anybipe_eval::sweep::sweep(&task, &robot, policy, reward.as_ref(), &reads, &args.out)?;
+        let table = anybipe_eval::sweep::table(&rows);
+        anybipe_sim::codec::write_atomic(&args.out.join("sweep.md"), table.as_bytes())?;
+        anybipe_sim::codec::write_atomic(
+            &args.out.join("sweep.json"),
+            &serde_json::to_vec_pretty(&rows)?,
+        )?;
+        print!("{table}");
+        println!(
+            "{} worlds in {:.1} s; wrote sweep.md, sweep.json and the logs (sweep/<difference>/) to {}",
+            rows.len(),
+            t0.elapsed().as_secs_f64(),
+            args.out.display()
+        );
+        return Ok(());
+    }
     let eval = evaluate(&Request {
         task: &task,
         robot: &robot,

@@ -64,39 +64,68 @@ pub const EVALUATION_FILE: &str = "evaluation.json";
 pub const TABLE_FILE: &str = "table2.md";
 pub const FEEDBACK_FILE: &str = "feedback.md";
 
-/// Runs the twin (if a policy is given) and F and SA on every log; writes the results to `out`.
-pub fn evaluate(req: &Request) -> Result<Evaluation, EvalError> {
-    let task = req.task;
-    let twin_cfg = TwinConfig::from_task(&task.path, task.twin.as_ref())?;
-    let safety = SafetyConfig::from_task(&task.path, task.safety.as_ref())?;
-    let mapping = Mapping::from_task(&task.path, task.mapping.as_ref())?;
-    let robot = RobotModel::build(task, req.robot, &Terrain::new(&task.terrain))?;
-    let ctx = Context {
-        task,
-        robot: &robot,
-        mapping: &mapping,
-        estimator_alpha: twin_cfg.estimator_alpha,
-        feet_distance_target: twin_cfg.feet_distance_target,
-    };
-    let world = |path: &Path, planned: Option<f64>| -> Result<WorldResult, EvalError> {
+/// F and SA set up for one task: the robot model, the mapping table and the thresholds.
+pub struct Assessor<'a> {
+    pub task: &'a TaskConfig,
+    pub twin: TwinConfig,
+    pub safety: SafetyConfig,
+    pub mapping: Mapping,
+    pub robot: RobotModel,
+}
+
+impl<'a> Assessor<'a> {
+    /// Reads the task's `[twin]`, `[safety]` and `[mapping]` and builds its robot.
+    pub fn new(task: &'a TaskConfig, robot: &RobotConfig) -> Result<Self, EvalError> {
+        Ok(Self {
+            task,
+            twin: TwinConfig::from_task(&task.path, task.twin.as_ref())?,
+            safety: SafetyConfig::from_task(&task.path, task.safety.as_ref())?,
+            mapping: Mapping::from_task(&task.path, task.mapping.as_ref())?,
+            robot: RobotModel::build(task, robot, &Terrain::new(&task.terrain))?,
+        })
+    }
+
+    /// F and SA on one log (`planned`: the run's planned duration, if known).
+    pub fn world(
+        &self,
+        path: &Path,
+        planned: Option<f64>,
+        reward: &dyn RewardFn,
+        reads: &TermReads,
+    ) -> Result<WorldResult, EvalError> {
+        let ctx = Context {
+            task: self.task,
+            robot: &self.robot,
+            mapping: &self.mapping,
+            estimator_alpha: self.twin.estimator_alpha,
+            feet_distance_target: self.twin.feet_distance_target,
+        };
         let log = Log::read(path)?;
-        let estimate = estimate(&log, path, &ctx, req.reward, req.reads, planned)?;
-        let verdict = assess(&log, &robot, &safety, estimate.planned_s);
+        let estimate = estimate(&log, path, &ctx, reward, reads, planned)?;
+        let verdict = assess(&log, &self.robot, &self.safety, estimate.planned_s);
         Ok(WorldResult {
             log: path.to_path_buf(),
             estimate,
             verdict,
         })
-    };
+    }
+}
+
+/// Runs the twin (if a policy is given) and F and SA on every log; writes the results to `out`.
+pub fn evaluate(req: &Request) -> Result<Evaluation, EvalError> {
+    let task = req.task;
+    let a = Assessor::new(task, req.robot)?;
+    let twin_cfg = &a.twin;
+    let world = |path: &Path, planned: Option<f64>| a.world(path, planned, req.reward, req.reads);
     let mut twin = Vec::new();
     if let Some(policy) = req.policy {
         let t = Twin {
             task,
             robot: req.robot,
-            config: &twin_cfg,
+            config: twin_cfg,
             policy,
         };
-        for scenario in scenarios(&twin_cfg, task)? {
+        for scenario in scenarios(twin_cfg, task)? {
             let run = t.run(&scenario, req.out)?;
             twin.push(world(&run.log, Some(run.planned_s))?);
         }

@@ -11,6 +11,7 @@ pub mod feedback;
 pub mod homomorphic;
 pub mod mapping;
 pub mod safety;
+pub mod sweep;
 pub mod tracker;
 pub mod twin;
 

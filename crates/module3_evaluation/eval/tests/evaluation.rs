@@ -707,3 +707,45 @@ fn a_humanoid_with_a_gait_clock_runs_in_the_twin() {
     assert_eq!(log.meta.joint_names.len(), 10);
     assert!(log.events.iter().any(|e| e.kind == EventKind::Fall));
 }
+
+#[test]
+fn the_sweep_switches_on_one_difference_at_a_time() {
+    let (task, robot) = task(
+        "pointfoot_flat",
+        "[twin]\nschedule = [{ duration_s = 3.0, command = [1.0, 0.0, 0.0] }]\n",
+    );
+    let policy = OnnxPolicy::load(&fixture("pointfoot_walk.onnx")).unwrap();
+    let reward = reference::for_robot("pointfoot").unwrap();
+    let out = dir("sweep");
+    let rows = anybipe_eval::sweep::sweep(
+        &task,
+        &robot,
+        &policy,
+        &reward,
+        &reads_of("pointfoot"),
+        &out,
+    )
+    .unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r.difference.as_str()).collect();
+    assert_eq!(names.first(), Some(&"none"));
+    assert_eq!(names.last(), Some(&"all"));
+    assert!(
+        names.contains(&"latency") && names.contains(&"joint order"),
+        "{names:?}"
+    );
+    let get = |n: &str| {
+        &rows
+            .iter()
+            .find(|r| r.difference == n)
+            .unwrap()
+            .result
+            .estimate
+    };
+    // Matched to training, the policy walks; the joint order alone changes nothing once remapped.
+    assert!(!get("none").fell);
+    assert_eq!(get("joint order").terms, get("none").terms);
+    // With every difference at once it falls (the default twin, as in the test above).
+    assert!(get("all").fell);
+    let table = anybipe_eval::sweep::table(&rows);
+    assert!(table.contains("| none | 3.00 of 3 |"), "{table}");
+}
