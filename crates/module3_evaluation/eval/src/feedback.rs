@@ -67,16 +67,20 @@ pub fn feedback(e: &Evaluation) -> String {
                         worst_gap = Some(g);
                     }
                 }
-                None => {
-                    parts.push("not measurable".into());
-                    if let Some(m) = m {
+                None => match m {
+                    Some(m) if m.missing.is_empty() && m.non_finite_steps > 0 => {
+                        parts.push(format!("NaN/inf in {} steps", m.non_finite_steps));
+                    }
+                    Some(m) => {
+                        parts.push("not measurable".into());
                         unmeasured.push((
                             name.clone(),
                             w.estimate.source.clone(),
                             m.missing.clone(),
                         ));
                     }
-                }
+                    None => parts.push("-".into()),
+                },
             }
         }
         let gap_text = worst_gap
