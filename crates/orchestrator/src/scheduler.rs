@@ -1,0 +1,312 @@
+//! Scheduling of candidate trainings. The loop hands jobs (a program, its arguments, a thread
+//! share, a time limit) to a [`Scheduler`] and takes back how each ended; the local backend runs
+//! them as child processes of this machine, as many at once as the CPU threads allow, each with its
+//! own GPU when there are any (the paper's GPU allocator, through `CUDA_VISIBLE_DEVICES`). A crash,
+//! a timeout or a non-zero exit ends that job alone, with its cause. A cluster backend implements
+//! the same trait.
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// One unit of work: a process to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Job {
+    /// Name for logs and reports (a candidate's name).
+    pub name: String,
+    pub program: PathBuf,
+    pub args: Vec<String>,
+    /// CPU threads the job may use; it is told through `ANYBIPE_THREADS` and `RAYON_NUM_THREADS`.
+    pub threads: usize,
+    /// Wall-clock limit; the job is killed when it passes it.
+    pub time_limit: Option<Duration>,
+    /// Folder of its `stdout.log` and `stderr.log`.
+    pub log_dir: PathBuf,
+    /// Extra environment variables.
+    pub env: Vec<(String, String)>,
+}
+
+/// Handle of a submitted job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct JobId(pub usize);
+
+/// How a job ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Exit status 0.
+    Finished,
+    /// A non-zero exit status.
+    Failed { code: i32 },
+    /// Ended by a signal it did not expect (a crash: SIGSEGV, SIGABRT, the OOM killer's SIGKILL).
+    Killed { signal: i32 },
+    /// Killed by the scheduler at its time limit.
+    TimedOut { limit: Duration },
+    /// The process could not be started (or its logs could not be created).
+    SpawnFailed { message: String },
+}
+
+impl Outcome {
+    /// Whether the job did its work.
+    pub fn is_success(&self) -> bool {
+        *self == Outcome::Finished
+    }
+
+    /// The cause in words, for the report and the feedback.
+    pub fn describe(&self) -> String {
+        match self {
+            Outcome::Finished => "finished".into(),
+            Outcome::Failed { code } => format!("exited with status {code}"),
+            Outcome::Killed { signal } => {
+                format!("killed by signal {signal} ({})", signal_name(*signal))
+            }
+            Outcome::TimedOut { limit } => format!("timed out after {:.1} s", limit.as_secs_f64()),
+            Outcome::SpawnFailed { message } => format!("could not start: {message}"),
+        }
+    }
+}
+
+fn signal_name(s: i32) -> &'static str {
+    match s {
+        libc::SIGSEGV => "segmentation fault",
+        libc::SIGABRT => "abort",
+        libc::SIGKILL => "killed, e.g. out of memory",
+        libc::SIGXCPU => "CPU time limit",
+        libc::SIGBUS => "bus error",
+        libc::SIGFPE => "arithmetic fault",
+        libc::SIGTERM => "terminated",
+        _ => "signal",
+    }
+}
+
+/// A job that ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Done {
+    pub id: JobId,
+    pub name: String,
+    pub outcome: Outcome,
+    /// Wall time from start to end.
+    pub wall: Duration,
+    /// The GPU it was given, if any.
+    pub device: Option<String>,
+}
+
+/// Where jobs run. `next_done` blocks until one ends.
+pub trait Scheduler {
+    /// Queues a job; it starts as soon as there is room.
+    fn submit(&mut self, job: Job) -> JobId;
+    /// Waits for the next job to end; `None` when nothing is queued or running.
+    fn next_done(&mut self) -> Option<Done>;
+    /// Jobs queued or running.
+    fn pending(&self) -> usize;
+    /// Kills every running job and drops the queue (an interrupted run).
+    fn cancel_all(&mut self);
+}
+
+struct Running {
+    id: JobId,
+    job: Job,
+    child: Child,
+    started: Instant,
+    device: Option<String>,
+}
+
+/// Child processes on this machine.
+pub struct LocalProcesses {
+    cpu_threads: usize,
+    devices: Vec<String>,
+    queue: VecDeque<(JobId, Job)>,
+    running: Vec<Running>,
+    /// Jobs that ended before they ran (could not start), reported by the next `next_done`.
+    ended: VecDeque<Done>,
+    next_id: usize,
+    poll: Duration,
+}
+
+impl LocalProcesses {
+    /// A backend with `cpu_threads` to share and these GPUs (see [`detect_gpus`]).
+    pub fn new(cpu_threads: usize, devices: Vec<String>) -> Self {
+        Self {
+            cpu_threads: cpu_threads.max(1),
+            devices,
+            queue: VecDeque::new(),
+            running: Vec::new(),
+            ended: VecDeque::new(),
+            next_id: 0,
+            poll: Duration::from_millis(10),
+        }
+    }
+
+    fn used_threads(&self) -> usize {
+        self.running.iter().map(|r| r.job.threads.max(1)).sum()
+    }
+
+    fn free_device(&self) -> Option<String> {
+        self.devices
+            .iter()
+            .find(|d| !self.running.iter().any(|r| r.device.as_ref() == Some(*d)))
+            .cloned()
+    }
+
+    /// Starts queued jobs while there is room: threads left (a job always runs alone if it asks
+    /// for more than the machine has) and, where GPUs exist, a free GPU.
+    fn start_ready(&mut self) {
+        while let Some((_, job)) = self.queue.front() {
+            let fits = self.running.is_empty()
+                || self.used_threads() + job.threads.max(1) <= self.cpu_threads;
+            let device = self.free_device();
+            if !fits || (!self.devices.is_empty() && device.is_none()) {
+                return;
+            }
+            let (id, job) = self.queue.pop_front().expect("front exists");
+            match spawn(&job, device.as_deref()) {
+                Ok(child) => self.running.push(Running {
+                    id,
+                    job,
+                    child,
+                    started: Instant::now(),
+                    device,
+                }),
+                Err(message) => self.ended.push_back(Done {
+                    id,
+                    name: job.name,
+                    outcome: Outcome::SpawnFailed { message },
+                    wall: Duration::ZERO,
+                    device,
+                }),
+            }
+        }
+    }
+}
+
+fn log_file(dir: &Path, name: &str) -> Result<std::fs::File, String> {
+    let path = dir.join(name);
+    std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn spawn(job: &Job, device: Option<&str>) -> Result<Child, String> {
+    std::fs::create_dir_all(&job.log_dir).map_err(|e| format!("{}: {e}", job.log_dir.display()))?;
+    let mut cmd = Command::new(&job.program);
+    cmd.args(&job.args)
+        .stdin(Stdio::null())
+        .stdout(log_file(&job.log_dir, "stdout.log")?)
+        .stderr(log_file(&job.log_dir, "stderr.log")?)
+        .env("ANYBIPE_THREADS", job.threads.max(1).to_string())
+        .env("RAYON_NUM_THREADS", job.threads.max(1).to_string());
+    if let Some(d) = device {
+        cmd.env("CUDA_VISIBLE_DEVICES", d);
+    }
+    for (k, v) in &job.env {
+        cmd.env(k, v);
+    }
+    cmd.spawn()
+        .map_err(|e| format!("{}: {e}", job.program.display()))
+}
+
+impl Scheduler for LocalProcesses {
+    fn submit(&mut self, job: Job) -> JobId {
+        let id = JobId(self.next_id);
+        self.next_id += 1;
+        self.queue.push_back((id, job));
+        self.start_ready();
+        id
+    }
+
+    fn next_done(&mut self) -> Option<Done> {
+        loop {
+            self.start_ready();
+            if let Some(failed) = self.ended.pop_front() {
+                return Some(failed);
+            }
+            if self.running.is_empty() {
+                return None;
+            }
+            for i in 0..self.running.len() {
+                let r = &mut self.running[i];
+                let status = match r.child.try_wait() {
+                    Ok(s) => s,
+                    Err(e) => {
+                        let r = self.running.swap_remove(i);
+                        return Some(Done {
+                            id: r.id,
+                            name: r.job.name,
+                            outcome: Outcome::SpawnFailed {
+                                message: format!("waiting for it failed: {e}"),
+                            },
+                            wall: r.started.elapsed(),
+                            device: r.device,
+                        });
+                    }
+                };
+                let timed_out = r.job.time_limit.filter(|l| r.started.elapsed() > *l);
+                if status.is_none() && timed_out.is_none() {
+                    continue;
+                }
+                let mut r = self.running.swap_remove(i);
+                let outcome = match (status, timed_out) {
+                    (Some(s), _) => exit_outcome(s),
+                    (None, Some(limit)) => {
+                        let _ = r.child.kill();
+                        let _ = r.child.wait();
+                        Outcome::TimedOut { limit }
+                    }
+                    (None, None) => unreachable!("skipped above"),
+                };
+                return Some(Done {
+                    id: r.id,
+                    name: r.job.name,
+                    outcome,
+                    wall: r.started.elapsed(),
+                    device: r.device,
+                });
+            }
+            std::thread::sleep(self.poll);
+        }
+    }
+
+    fn pending(&self) -> usize {
+        self.queue.len() + self.running.len() + self.ended.len()
+    }
+
+    fn cancel_all(&mut self) {
+        self.queue.clear();
+        self.ended.clear();
+        for r in &mut self.running {
+            let _ = r.child.kill();
+            let _ = r.child.wait();
+        }
+        self.running.clear();
+    }
+}
+
+impl Drop for LocalProcesses {
+    fn drop(&mut self) {
+        self.cancel_all();
+    }
+}
+
+fn exit_outcome(s: std::process::ExitStatus) -> Outcome {
+    use std::os::unix::process::ExitStatusExt;
+    match (s.code(), s.signal()) {
+        (Some(0), _) => Outcome::Finished,
+        (Some(code), _) => Outcome::Failed { code },
+        (None, Some(signal)) => Outcome::Killed { signal },
+        (None, None) => Outcome::Failed { code: -1 },
+    }
+}
+
+/// The GPUs of this machine: `ANYBIPE_GPUS` (comma-separated ids; empty for none) when set, else
+/// the NVIDIA driver's list in `/proc/driver/nvidia/gpus`, else none.
+pub fn detect_gpus() -> Vec<String> {
+    if let Ok(list) = std::env::var("ANYBIPE_GPUS") {
+        return list
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect();
+    }
+    match std::fs::read_dir("/proc/driver/nvidia/gpus") {
+        Ok(entries) => (0..entries.count()).map(|i| i.to_string()).collect(),
+        Err(_) => Vec::new(),
+    }
+}
