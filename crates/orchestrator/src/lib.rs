@@ -1,7 +1,9 @@
 //! The orchestrator (paper Algorithm 1). So far: the scheduling of candidate trainings as worker
 //! processes ([`scheduler`]): a trait the loop talks to, and the local backend (child processes,
-//! CPU thread shares, one GPU each where there are GPUs, time limits, causes of failure). The loop
-//! itself, its resume and its report follow (issue 7).
+//! CPU thread shares, one GPU each where there are GPUs, time limits, causes of failure), and the
+//! training supervisor ([`supervisor`]: successive halving on E_train, early stops for diverged
+//! runs, or the paper's fixed length). The loop, its resume and its report follow (issue 7).
 pub mod scheduler;
+pub mod supervisor;
 
 pub use scheduler::{Done, Job, JobId, LocalProcesses, Outcome, Scheduler, detect_gpus};

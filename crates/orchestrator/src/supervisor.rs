@@ -1,0 +1,223 @@
+//! The training supervisor: how long each candidate trains. Successive halving on E_train: every
+//! runnable candidate trains to the first rung, the better share continues to the next, and so on
+//! until the survivors reach the full length; a candidate that has diverged (non-finite values, a
+//! collapsed action std, episodes stuck at their minimum length) stops at the rung where it is seen.
+//! `Fixed` trains everyone to the full length (the paper's setting).
+use std::collections::BTreeMap;
+
+/// How training length is decided.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Supervision {
+    /// Everyone trains `iterations`.
+    Fixed,
+    /// Successive halving over `rungs` rungs, keeping `keep` (0..1] of the candidates at each.
+    Halving { rungs: usize, keep: f64 },
+}
+
+/// Thresholds of the early stops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    /// An action std below this has collapsed.
+    pub min_std: f64,
+    /// A mean episode length (steps) at or below this is "stuck at the minimum".
+    pub min_episode_steps: f64,
+}
+
+impl Default for Divergence {
+    fn default() -> Self {
+        Self {
+            min_std: 0.02,
+            min_episode_steps: 5.0,
+        }
+    }
+}
+
+/// What a candidate's training showed at the end of a rung.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    /// E_train per episode (the monitor's success), if the run produced one.
+    pub e_train: Option<f64>,
+    /// Mean action std of the policy.
+    pub noise_std: f64,
+    /// Mean episode length (steps).
+    pub episode_steps: f64,
+    /// Whether any logged value went non-finite.
+    pub non_finite: bool,
+}
+
+/// The decision for one candidate after a rung.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decision {
+    /// Train on to this iteration.
+    Continue(usize),
+    /// Done: it reached the full length.
+    Complete,
+    /// Stopped early, and why (goes into the report and the feedback).
+    Stopped(String),
+}
+
+/// Iteration counts of the rungs: geometric, ending at `total` (`Fixed`: just `total`).
+pub fn rungs(s: &Supervision, total: usize) -> Vec<usize> {
+    match s {
+        Supervision::Fixed => vec![total],
+        Supervision::Halving { rungs, .. } => {
+            let r = (*rungs).max(1);
+            let mut out: Vec<usize> = (0..r)
+                .map(|k| ((total as f64) / 2f64.powi((r - 1 - k) as i32)).ceil() as usize)
+                .map(|x| x.clamp(1, total))
+                .collect();
+            out.dedup();
+            out
+        }
+    }
+}
+
+/// Why a run counts as diverged, if it does.
+pub fn diverged(p: &Progress, d: &Divergence) -> Option<String> {
+    if p.non_finite || !p.noise_std.is_finite() || p.e_train.is_some_and(|e| !e.is_finite()) {
+        return Some("diverged: non-finite values in training".into());
+    }
+    if p.noise_std < d.min_std {
+        return Some(format!(
+            "diverged: the action std collapsed to {:.4} (< {})",
+            p.noise_std, d.min_std
+        ));
+    }
+    if p.episode_steps <= d.min_episode_steps {
+        return Some(format!(
+            "diverged: episodes stuck at {:.1} steps (the robot falls at once)",
+            p.episode_steps
+        ));
+    }
+    None
+}
+
+/// Decisions after rung `rung` (an index into `rungs`) for the candidates that trained it.
+/// Survivors of halving are the best `ceil(keep * n)` by E_train among the non-diverged; ties keep
+/// the earlier name, so decisions are deterministic.
+pub fn decide(
+    s: &Supervision,
+    d: &Divergence,
+    rungs: &[usize],
+    rung: usize,
+    progress: &BTreeMap<String, Progress>,
+) -> BTreeMap<String, Decision> {
+    let mut out = BTreeMap::new();
+    let mut alive: Vec<(&String, f64)> = Vec::new();
+    for (name, p) in progress {
+        match diverged(p, d) {
+            Some(why) => {
+                out.insert(name.clone(), Decision::Stopped(why));
+            }
+            None => alive.push((name, p.e_train.unwrap_or(f64::NEG_INFINITY))),
+        }
+    }
+    let last = rung + 1 >= rungs.len();
+    if last {
+        for (name, _) in alive {
+            out.insert(name.clone(), Decision::Complete);
+        }
+        return out;
+    }
+    let keep = match s {
+        Supervision::Fixed => alive.len(),
+        Supervision::Halving { keep, .. } => {
+            ((keep.clamp(0.0, 1.0) * alive.len() as f64).ceil() as usize).max(1)
+        }
+    };
+    // Best first; equal scores keep name order (the sort is stable over the name-ordered map).
+    alive.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
+    for (k, (name, score)) in alive.into_iter().enumerate() {
+        let decision = if k < keep {
+            Decision::Continue(rungs[rung + 1])
+        } else {
+            Decision::Stopped(format!(
+                "stopped at iteration {} by successive halving (E_train {score:.3}, rank {} of the rung)",
+                rungs[rung],
+                k + 1
+            ))
+        };
+        out.insert(name.clone(), decision);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(e: f64) -> Progress {
+        Progress {
+            e_train: Some(e),
+            noise_std: 0.5,
+            episode_steps: 300.0,
+            non_finite: false,
+        }
+    }
+
+    #[test]
+    fn rungs_are_geometric_and_end_at_the_full_length() {
+        let h = Supervision::Halving {
+            rungs: 3,
+            keep: 0.5,
+        };
+        assert_eq!(rungs(&h, 1000), [250, 500, 1000]);
+        assert_eq!(rungs(&h, 3), [1, 2, 3]);
+        assert_eq!(rungs(&h, 1), [1]);
+        assert_eq!(rungs(&Supervision::Fixed, 1000), [1000]);
+    }
+
+    #[test]
+    fn the_better_half_continues_and_the_diverged_stop() {
+        let h = Supervision::Halving {
+            rungs: 3,
+            keep: 0.5,
+        };
+        let r = rungs(&h, 800);
+        let mut prog: BTreeMap<String, Progress> =
+            [("a", 0.1), ("b", 0.4), ("c", 0.3), ("d", 0.2), ("e", 0.4)]
+                .iter()
+                .map(|(n, e)| (n.to_string(), p(*e)))
+                .collect();
+        prog.get_mut("e").unwrap().noise_std = 0.001;
+        let d = decide(&h, &Divergence::default(), &r, 0, &prog);
+        assert!(matches!(&d["e"], Decision::Stopped(w) if w.contains("std collapsed")));
+        // Of a, b, c, d: the best ceil(0.5 * 4) = 2 go on to iteration 400.
+        assert_eq!(d["b"], Decision::Continue(400));
+        assert_eq!(d["c"], Decision::Continue(400));
+        assert!(matches!(&d["a"], Decision::Stopped(w) if w.contains("successive halving")));
+        assert!(matches!(&d["d"], Decision::Stopped(_)));
+        // At the last rung everyone alive is complete.
+        let last = decide(&h, &Divergence::default(), &r, 2, &prog);
+        assert_eq!(last["a"], Decision::Complete);
+        let mut stuck = p(0.0);
+        stuck.episode_steps = 3.0;
+        let nan = Progress {
+            non_finite: true,
+            ..p(0.5)
+        };
+        let prog = BTreeMap::from([("s".to_string(), stuck), ("n".to_string(), nan)]);
+        let d = decide(
+            &Supervision::Fixed,
+            &Divergence::default(),
+            &[100],
+            0,
+            &prog,
+        );
+        assert!(matches!(&d["s"], Decision::Stopped(w) if w.contains("stuck")));
+        assert!(matches!(&d["n"], Decision::Stopped(w) if w.contains("non-finite")));
+    }
+
+    #[test]
+    fn fixed_training_keeps_everyone_to_the_end() {
+        let prog = BTreeMap::from([("a".to_string(), p(0.1)), ("b".to_string(), p(0.9))]);
+        let d = decide(
+            &Supervision::Fixed,
+            &Divergence::default(),
+            &[1000],
+            0,
+            &prog,
+        );
+        assert!(d.values().all(|x| *x == Decision::Complete));
+    }
+}
