@@ -89,11 +89,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.policy.is_none() && args.logs.is_empty() {
         bail!("nothing to evaluate: give a policy (ONNX) to run in the twin, or --log <run.mcap>");
     }
-    let existing = args.out.join(EVALUATION_FILE);
+    let existing = args.out.join(if args.sweep {
+        "sweep.json"
+    } else {
+        EVALUATION_FILE
+    });
     if existing.exists() && !args.overwrite {
         bail!(
-            "{} already holds an evaluation; choose another --out or pass --overwrite",
-            args.out.display()
+            "{} already holds {}; choose another --out or pass --overwrite",
+            args.out.display(),
+            if args.sweep {
+                "a sweep"
+            } else {
+                "an evaluation"
+            }
         );
     }
     let path = crate::simulate::resolve(&args.task);

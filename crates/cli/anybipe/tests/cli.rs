@@ -558,6 +558,22 @@ fn eval_runs_the_twin_with_a_compiled_reward_and_writes_table_2() {
         "{}",
         text(&o)
     );
+    // The sweep: one world per deployment difference.
+    let sweep = format!("{out}/sweep");
+    let o = anybipe(&["eval", WALK, "--sweep", "--out", sweep.as_str()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("| none | 40.00 of 40 |") && t.contains("| latency |") && t.contains("| all |"),
+        "{t}"
+    );
+    assert!(Path::new(&sweep).join("sweep.md").is_file());
+    let o = anybipe(&["eval", WALK, "--sweep", "--out", sweep.as_str()]);
+    assert!(
+        !o.status.success() && text(&o).contains("already holds a sweep"),
+        "{}",
+        text(&o)
+    );
     // The twin's own log evaluates as a deployment log (no policy).
     let log = format!("{out}/twin_flat.mcap");
     let o = anybipe(&[
