@@ -261,16 +261,34 @@ impl LocomotionEnv {
                 .zip(self.obs.chunks_mut(no).zip(self.privileged.chunks_mut(np)))
                 .for_each(work);
         } else {
-            let (slots, obs, privileged) = (&mut self.slots, &mut self.obs, &mut self.privileged);
-            self.pool.install(|| {
-                slots
-                    .par_iter_mut()
-                    .zip(actions.par_chunks(na))
-                    .zip(obs.par_chunks_mut(no).zip(privileged.par_chunks_mut(np)))
-                    // One env per task: envs differ in cost (resets, contacts, terrain tiles), and
-                    // without this rayon's coarse halves leave one thread waiting for the other.
-                    .with_max_len(1)
-                    .for_each(work);
+            // A work queue: every pool thread claims the next env with one atomic add until none
+            // is left. Envs differ in cost (resets, contacts, terrain tiles), so claiming one at a
+            // time keeps the threads finishing together, and it costs one task per thread per
+            // step instead of rayon's tree of splits and steals.
+            let cells: Vec<std::sync::Mutex<_>> = self
+                .slots
+                .iter_mut()
+                .zip(actions.chunks(na))
+                .zip(self.obs.chunks_mut(no).zip(self.privileged.chunks_mut(np)))
+                .map(std::sync::Mutex::new)
+                .collect();
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            let claim = || {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(cell) = cells.get(i) else { break };
+                    // Each cell is claimed exactly once, so the lock is never contended.
+                    let mut guard = cell.lock().expect("an env step panicked");
+                    let ((slot, a), (o, p)) = &mut *guard;
+                    work(((&mut **slot, *a), (&mut **o, &mut **p)));
+                }
+            };
+            let threads = self.pool.current_num_threads();
+            self.pool.scope(|s| {
+                for _ in 1..threads {
+                    s.spawn(|_| claim());
+                }
+                claim();
             });
         }
         self.gather_scalars();
