@@ -198,6 +198,18 @@ fn spawn(job: &Job, device: Option<&str>) -> Result<Child, String> {
     for (k, v) in &job.env {
         cmd.env(k, v);
     }
+    // A job dies with the loop that started it (a `kill -9` of the run must not leave trainings
+    // writing into the run folder while a resumed run starts them again).
+    // SAFETY: prctl is async-signal-safe and touches only the calling (child) process.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
     cmd.spawn()
         .map_err(|e| format!("{}: {e}", job.program.display()))
 }

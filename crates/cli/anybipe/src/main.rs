@@ -3,6 +3,7 @@ mod design;
 mod eval;
 mod loading;
 mod reward;
+mod run;
 mod simulate;
 mod train;
 
@@ -33,6 +34,10 @@ enum Command {
     /// robots' logs, re-measure every reward term there (the homomorphic estimator F), apply the
     /// safety criterion SA (red, yellow, green) and write Table 2 and the feedback for the LLM.
     Eval(eval::EvalArgs),
+    /// The closed loop (paper Algorithm 1): N iterations of K candidates from the LLM (or the
+    /// offline designer), trained in parallel worker processes under the supervisor, the top share
+    /// evaluated in the twin with SA, the best safe policy as the next reference; resumable.
+    Run(run::RunArgs),
     /// Reward candidates: check a batch end to end (validate, compile, sandboxed smoke check),
     /// or print the reward form.
     #[command(subcommand)]
@@ -75,6 +80,7 @@ fn main() -> Result<()> {
         Command::Reward(cmd) => reward::run(cmd),
         Command::Design(args) => design::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Run(args) => run::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),
     }
 }

@@ -236,12 +236,27 @@ fn report_selection(
         if weights.is_empty() { "" } else { " + " },
         weights.join(" + ")
     );
+    let l = &summary.final_log;
+    let finite = [
+        l.losses.surrogate,
+        l.losses.value,
+        l.losses.entropy,
+        l.mean_std,
+        l.mean_reward,
+    ]
+    .iter()
+    .all(|x| x.is_finite());
+    // The run's state at its end, for the loop's training supervisor.
     let json = serde_json::json!({
         "e_train": e_train,
         "score": score,
         "c_e": selection.c_e,
         "c_obs": selection.obs,
         "metrics": metrics,
+        "iteration": l.iteration,
+        "noise_std": l.mean_std,
+        "episode_steps": l.mean_episode_length,
+        "finite": finite,
     });
     let path = out.join("selection.json");
     anybipe_sim::codec::write_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())

@@ -608,3 +608,133 @@ fn eval_refuses_missing_input_by_name() {
         "{t}"
     );
 }
+
+/// The candidates' records of a run's manifest, without the run's own paths.
+fn manifest_records(dir: &str) -> Vec<serde_json::Value> {
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(Path::new(dir).join("manifest.json")).unwrap())
+            .unwrap();
+    m["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|it| {
+            serde_json::json!([
+                it["candidates"],
+                it["best"],
+                it["best_safe"],
+                it["success_rate"]
+            ])
+        })
+        .collect()
+}
+
+const RUN: [&str; 8] = [
+    "--iterations",
+    "2",
+    "--k",
+    "2",
+    "--train-iterations",
+    "4",
+    "--envs",
+    "8",
+];
+
+#[test]
+fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
+    let whole = tmp("cli_run_whole");
+    let mut args = vec!["run", "--out", whole.as_str()];
+    args.extend(RUN);
+    let o = anybipe(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("iteration 0: design round")
+            && t.contains("twin evaluation and SA of")
+            && t.contains("iteration 1: SR"),
+        "{t}"
+    );
+    // The second iteration's prompt carries the first's training and evaluation feedback.
+    let fb = std::fs::read_to_string(Path::new(&whole).join("iter_1/design/prompts/feedback.md"))
+        .unwrap();
+    assert!(
+        fb.contains("Homomorphic evaluation") && fb.contains("Safety check SA"),
+        "{fb}"
+    );
+    let want = manifest_records(&whole);
+    assert_eq!(want.len(), 2);
+    // A second run into the same folder is refused; --resume of a finished run does nothing new.
+    let o = anybipe(&args);
+    assert!(
+        !o.status.success() && text(&o).contains("already holds a run"),
+        "{}",
+        text(&o)
+    );
+    let o = anybipe(&["run", "--resume", whole.as_str()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(manifest_records(&whole), want);
+    // Killed while iteration 0 trains, and while iteration 1 runs: the resumed runs end where the
+    // uninterrupted one did.
+    for (k, marker) in ["iter_0/train", "iter_1/design"].iter().enumerate() {
+        let out = tmp(&format!("cli_run_killed{k}"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+            .args(["run", "--out", out.as_str()])
+            .args(RUN)
+            .current_dir(repo())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = std::time::Instant::now();
+        while !Path::new(&out).join(marker).exists() && start.elapsed().as_secs() < 120 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        assert!(
+            Path::new(&out).join(marker).exists(),
+            "the run reached {marker}"
+        );
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        let o = anybipe(&["run", "--resume", out.as_str()]);
+        assert!(o.status.success(), "{}", text(&o));
+        assert_eq!(
+            manifest_records(&out),
+            want,
+            "resumed after a kill at {marker}"
+        );
+    }
+}
+
+#[test]
+fn run_trains_the_reference_reward_first_when_asked_and_uses_its_policy_as_teacher() {
+    let dir = tmp("cli_run_reference");
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = Path::new(&dir).join("task.toml");
+    let toml = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
+        .unwrap()
+        .replace(
+            "robot = \"../robots/pointfoot/robot.toml\"",
+            &format!(
+                "robot = \"{}\"",
+                repo().join("robots/pointfoot/robot.toml").display()
+            ),
+        )
+        + "\n[loop]\nreference_first = true\niterations = 1\nk = 2\ntrain_iterations = 4\nenvs = 8\n";
+    std::fs::write(&task, toml).unwrap();
+    let out = format!("{dir}/run");
+    let o = anybipe(&["run", task.to_str().unwrap(), "--out", out.as_str()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("reference reward: training to iteration 4"),
+        "{t}"
+    );
+    assert!(Path::new(&out).join("reference/policy.onnx").is_file());
+    let log =
+        std::fs::read_to_string(Path::new(&out).join("iter_0/logs/train_offline00/stdout.log"))
+            .unwrap();
+    assert!(
+        log.contains("reference: ONNX policy") && log.contains("reference/policy.onnx"),
+        "{log}"
+    );
+}

@@ -101,25 +101,34 @@ impl StateLib {
                 rlib,
             });
         }
-        let src = dir.join("src");
+        // Built in a folder of this process and moved into place, so that a build killed half
+        // way (or one running beside it) never leaves a partial library where this one looks.
+        let work = dir.join(format!("build-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&work);
+        let src = work.join("src");
         std::fs::create_dir_all(&src).map_err(io)?;
         for (name, text) in STATE_SOURCES {
             std::fs::write(src.join(name), text).map_err(io)?;
         }
-        let out = Command::new(&tc.rustc)
-            .args([
-                "--edition",
-                "2024",
-                "--crate-type",
-                "rlib",
-                "--crate-name",
-                "anybipe_state",
-            ])
-            .args(["-C", "opt-level=2", "--cap-lints", "allow", "-o"])
-            .arg(&rlib)
-            .arg(src.join("lib.rs"))
-            .output()
-            .map_err(io)?;
+        let built = work.join("libanybipe_state.rlib");
+        let mut cmd = Command::new(&tc.rustc);
+        cmd.args([
+            "--edition",
+            "2024",
+            "--crate-type",
+            "rlib",
+            "--crate-name",
+            "anybipe_state",
+        ])
+        .args(["-C", "opt-level=2", "--cap-lints", "allow", "-o"])
+        .arg(&built)
+        .arg(src.join("lib.rs"));
+        crate::limits::on_spawn(&mut cmd, RUSTC_TIMEOUT.as_secs(), RUSTC_MEMORY);
+        let out = cmd.output().map_err(io)?;
+        if out.status.success() {
+            std::fs::rename(&built, &rlib).map_err(io)?;
+        }
+        let _ = std::fs::remove_dir_all(&work);
         if !out.status.success() {
             return Err(CandidateError::Toolchain(format!(
                 "compiling the state catalog in {} failed: {}",

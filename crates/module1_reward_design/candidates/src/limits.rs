@@ -22,11 +22,17 @@ pub struct Finished {
     pub timed_out: bool,
 }
 
-/// Sets CPU-time and address-space limits (and no core files) on the child before it runs.
+/// Sets CPU-time and address-space limits (and no core files) on the child before it runs, and
+/// has it killed when this process dies (no orphaned compiler writing into a folder that a resumed
+/// run compiles into again).
 pub fn on_spawn(cmd: &mut Command, cpu_seconds: u64, address_space: u64) {
-    // SAFETY: the closure runs between fork and exec and only calls setrlimit, which is async-signal-safe.
+    // SAFETY: the closure runs between fork and exec and only calls setrlimit and prctl, which are
+    // async-signal-safe.
     unsafe {
         cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
             set_limit(libc::RLIMIT_CORE, 0, 0)?;
             set_limit(libc::RLIMIT_CPU, cpu_seconds, cpu_seconds.saturating_add(1))?;
             set_limit(libc::RLIMIT_AS, address_space, address_space)?;

@@ -126,6 +126,8 @@ pub fn smoke_in_worker(
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
+    // No limits here (the worker sets its own when it sandboxes itself); it dies with us.
+    crate::limits::on_spawn(&mut cmd, u64::MAX, u64::MAX);
     let end = run_with_timeout(cmd, wall).map_err(|e| CandidateError::io(&worker.program, e))?;
     let log = job.dir.join(LOG_FILE);
     std::fs::write(&log, &end.stderr).map_err(|e| CandidateError::io(&log, e))?;

@@ -58,6 +58,9 @@ pub struct TaskConfig {
     /// Thresholds of the safety criterion SA (`anybipe-eval`).
     #[serde(default)]
     pub safety: Option<toml::Table>,
+    /// Settings of the closed loop, owned and checked by the orchestrator.
+    #[serde(default, rename = "loop")]
+    pub loop_: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,

@@ -1,0 +1,168 @@
+//! `anybipe run`: the closed loop (paper Algorithm 1) over worker processes, resumable.
+use anybipe_orchestrator::config::LoopConfig;
+use anybipe_orchestrator::run::MANIFEST_FILE;
+use anybipe_orchestrator::{LocalProcesses, Preset, Runner, detect_gpus};
+use anybipe_sim::TaskConfig;
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Arguments of `anybipe run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Task file; its [loop] section overrides the preset's settings.
+    #[arg(default_value = "tasks/pointfoot_flat.toml")]
+    task: PathBuf,
+    /// The LLM (`openai:<model>`, `anthropic:<model>`, `offline`); default: the task's [llm], or
+    /// the offline designer when it has none.
+    #[arg(long)]
+    llm: Option<String>,
+    /// `quick` (every stage on 2 cores in minutes) or `paper` (N=5, K=16, c_bs=0.15, fixed length).
+    #[arg(long, default_value = "quick")]
+    preset: String,
+    /// Run folder (config.toml, manifest.json, iter_<i>/{design,train,eval,logs}, best/).
+    #[arg(long, default_value = "runs/run")]
+    out: PathBuf,
+    /// Continue the run in this folder with its own config (after a crash or kill at any point).
+    #[arg(long, conflicts_with_all = ["llm", "out"])]
+    resume: Option<PathBuf>,
+    /// Override N (iterations).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Override K (candidates per iteration).
+    #[arg(long)]
+    k: Option<usize>,
+    /// Override the training length of each candidate.
+    #[arg(long)]
+    train_iterations: Option<usize>,
+    /// Override the envs per training.
+    #[arg(long)]
+    envs: Option<usize>,
+}
+
+/// What a run folder's `config.toml` holds: everything needed to resume it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunConfig {
+    task: PathBuf,
+    llm: Option<String>,
+    #[serde(rename = "loop")]
+    loop_cfg: LoopConfig,
+}
+
+/// Runs `anybipe run`.
+pub fn run(args: RunArgs) -> Result<()> {
+    let (out, cfg) = match &args.resume {
+        Some(dir) => {
+            let file = dir.join("config.toml");
+            let text = std::fs::read_to_string(&file).with_context(|| {
+                format!(
+                    "--resume: reading {} (written by `anybipe run`)",
+                    file.display()
+                )
+            })?;
+            let cfg: RunConfig = toml::from_str(&text)
+                .with_context(|| format!("--resume: {} is not a run config", file.display()))?;
+            (dir.clone(), cfg)
+        }
+        None => {
+            if args.out.join(MANIFEST_FILE).exists() || args.out.join("config.toml").exists() {
+                bail!(
+                    "{} already holds a run; continue it with --resume {} or choose another --out",
+                    args.out.display(),
+                    args.out.display()
+                );
+            }
+            let Some(preset) = Preset::parse(&args.preset) else {
+                bail!("--preset {}: give `quick` or `paper`", args.preset);
+            };
+            let path = crate::simulate::resolve(&args.task);
+            let (task, _) = TaskConfig::load(&path)?;
+            let mut loop_cfg = LoopConfig::resolve(preset, &path, task.loop_.as_ref())?;
+            if let Some(n) = args.iterations {
+                loop_cfg.iterations = n;
+            }
+            if let Some(k) = args.k {
+                loop_cfg.k = k;
+            }
+            if let Some(t) = args.train_iterations {
+                loop_cfg.train_iterations = t;
+            }
+            if let Some(e) = args.envs {
+                loop_cfg.envs = e;
+            }
+            let cfg = RunConfig {
+                task: std::path::absolute(&path)?,
+                llm: args.llm.clone(),
+                loop_cfg,
+            };
+            std::fs::create_dir_all(&args.out)
+                .with_context(|| format!("creating {}", args.out.display()))?;
+            anybipe_sim::codec::write_atomic(
+                &args.out.join("config.toml"),
+                toml::to_string_pretty(&cfg)?.as_bytes(),
+            )?;
+            (args.out.clone(), cfg)
+        }
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let gpus = detect_gpus();
+    let c = &cfg.loop_cfg;
+    println!(
+        "run {}: {} iterations x {} candidates, {} training iterations each ({:?} supervisor), top {} to the twin; {} CPU threads{}",
+        out.display(),
+        c.iterations,
+        c.k,
+        c.train_iterations,
+        c.supervisor,
+        c.evaluated(c.k),
+        threads,
+        if gpus.is_empty() {
+            String::new()
+        } else {
+            format!(", GPUs {}", gpus.join(","))
+        }
+    );
+    let mut scheduler = LocalProcesses::new(threads, gpus);
+    let t0 = std::time::Instant::now();
+    let mut progress = |line: &str| println!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64());
+    let mut runner = Runner {
+        exe: std::env::current_exe().context("locating the anybipe binary")?,
+        task: cfg.task.clone(),
+        out: std::path::absolute(&out)?,
+        cfg: cfg.loop_cfg.clone(),
+        llm: cfg.llm.clone(),
+        scheduler: &mut scheduler,
+        progress: &mut progress,
+    };
+    let manifest = runner.run()?;
+    for it in &manifest.iterations {
+        println!(
+            "iteration {}: SR {:.0} % -> {:.0} %; best {}; passed SA: {}",
+            it.index,
+            100.0 * it.success_rate.0,
+            100.0 * it.success_rate.1,
+            it.best.as_deref().unwrap_or("none"),
+            it.best_safe.as_deref().unwrap_or("none")
+        );
+    }
+    match &manifest.best {
+        Some(b) => println!(
+            "best policy: iteration {} candidate {} (score {:.3}) -> {}/best/policy.onnx, reward {}/best/reward.rs",
+            b.iteration,
+            b.name,
+            b.score,
+            out.display(),
+            out.display()
+        ),
+        None => println!(
+            "no candidate passed SA's base level; nothing is deployable (see each iteration's eval/)"
+        ),
+    }
+    println!(
+        "done in {:.0} s; manifest: {}",
+        t0.elapsed().as_secs_f64(),
+        out.join(MANIFEST_FILE).display()
+    );
+    Ok(())
+}

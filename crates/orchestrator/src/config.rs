@@ -1,0 +1,180 @@
+//! The task file's `[loop]` section: Algorithm 1's hyperparameters, with the presets `quick` (every
+//! stage on 2 cores in minutes) and `paper` (N=5, K=16, c_bs=0.15, temperature 0.4, fixed length).
+//! Keys set in the task file override the preset; unknown keys are errors naming the file.
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A `[loop]` section that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: [loop]: {message}")]
+pub struct LoopConfigError {
+    /// The task file.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// How long candidates train.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SupervisorKind {
+    Fixed,
+    Halving,
+}
+
+/// The resolved loop settings (what `config.toml` of a run holds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// N: iterations of Algorithm 1.
+    pub iterations: usize,
+    /// K: candidates per iteration.
+    pub k: usize,
+    /// c_bs: share of the batch evaluated in the twin (the top ceil(c_bs * K) by score).
+    pub c_bs: f64,
+    /// LLM sampling temperature.
+    pub temperature: f64,
+    /// Training iterations of each candidate (the full length).
+    pub train_iterations: usize,
+    /// Envs per training (0: the task's).
+    pub envs: usize,
+    /// CPU threads per training job.
+    pub threads_per_job: usize,
+    /// Wall-clock limit per training job (s).
+    pub time_limit_s: u64,
+    /// Training supervisor and its rungs and survivor share.
+    pub supervisor: SupervisorKind,
+    pub rungs: usize,
+    pub keep: f64,
+    /// Train the robot's reference reward first and use its policy as pi_ref.
+    pub reference_first: bool,
+    /// Seed of the offline designer.
+    pub seed: u64,
+}
+
+/// The two presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    Quick,
+    Paper,
+}
+
+impl Preset {
+    /// Parses `quick` or `paper`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "quick" => Some(Preset::Quick),
+            "paper" => Some(Preset::Paper),
+            _ => None,
+        }
+    }
+
+    /// The preset's settings.
+    pub fn config(self) -> LoopConfig {
+        match self {
+            Preset::Quick => LoopConfig {
+                iterations: 2,
+                k: 4,
+                c_bs: 0.5,
+                temperature: 0.4,
+                train_iterations: 500,
+                envs: 128,
+                threads_per_job: 1,
+                time_limit_s: 900,
+                supervisor: SupervisorKind::Halving,
+                rungs: 2,
+                keep: 0.5,
+                reference_first: false,
+                seed: 1,
+            },
+            Preset::Paper => LoopConfig {
+                iterations: 5,
+                k: 16,
+                c_bs: 0.15,
+                temperature: 0.4,
+                train_iterations: 3000,
+                envs: 0,
+                threads_per_job: 1,
+                time_limit_s: 6 * 3600,
+                supervisor: SupervisorKind::Fixed,
+                rungs: 1,
+                keep: 1.0,
+                reference_first: true,
+                seed: 1,
+            },
+        }
+    }
+}
+
+impl LoopConfig {
+    /// The preset overridden by the task file's `[loop]` keys.
+    pub fn resolve(
+        preset: Preset,
+        path: &Path,
+        table: Option<&toml::Table>,
+    ) -> Result<Self, LoopConfigError> {
+        let err = |message: String| LoopConfigError {
+            path: path.to_path_buf(),
+            message,
+        };
+        let base = toml::Value::try_from(preset.config()).map_err(|e| err(e.to_string()))?;
+        let mut merged = base.as_table().cloned().unwrap_or_default();
+        if let Some(t) = table {
+            for (k, v) in t {
+                if !merged.contains_key(k) {
+                    return Err(err(format!(
+                        "unknown key `{k}` (known: {})",
+                        merged.keys().cloned().collect::<Vec<_>>().join(", ")
+                    )));
+                }
+                merged.insert(k.clone(), v.clone());
+            }
+        }
+        let cfg: Self = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.message().to_string()))?;
+        if cfg.iterations == 0 || cfg.k == 0 || cfg.train_iterations == 0 {
+            return Err(err(
+                "`iterations`, `k` and `train_iterations` must be at least 1".into(),
+            ));
+        }
+        if !(cfg.c_bs > 0.0 && cfg.c_bs <= 1.0) || !(cfg.keep > 0.0 && cfg.keep <= 1.0) {
+            return Err(err("`c_bs` and `keep` must be in (0, 1]".into()));
+        }
+        Ok(cfg)
+    }
+
+    /// How many of a batch of `k` go to the twin: ceil(c_bs * k), at least one.
+    pub fn evaluated(&self, k: usize) -> usize {
+        ((self.c_bs * k as f64).ceil() as usize).clamp(1, k.max(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn task_keys_override_the_preset_and_unknown_keys_are_named() {
+        let path = Path::new("tasks/x.toml");
+        let t: toml::Table = toml::from_str("k = 8\nc_bs = 0.25").unwrap();
+        let c = LoopConfig::resolve(Preset::Paper, path, Some(&t)).unwrap();
+        assert_eq!((c.k, c.iterations, c.c_bs), (8, 5, 0.25));
+        assert_eq!(c.evaluated(8), 2);
+        assert_eq!(
+            Preset::Paper.config().evaluated(16),
+            3,
+            "the paper's top 15 % of 16"
+        );
+        let t: toml::Table = toml::from_str("candidates = 8").unwrap();
+        let e = LoopConfig::resolve(Preset::Quick, path, Some(&t))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tasks/x.toml") && e.contains("unknown key `candidates`"),
+            "{e}"
+        );
+        let t: toml::Table = toml::from_str("c_bs = 0.0").unwrap();
+        assert!(LoopConfig::resolve(Preset::Quick, path, Some(&t)).is_err());
+    }
+}
