@@ -24,7 +24,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "runs/run")]
     out: PathBuf,
     /// Continue the run in this folder with its own config (after a crash or kill at any point).
-    #[arg(long, conflicts_with_all = ["llm", "out"])]
+    #[arg(long, conflicts_with_all = ["llm", "out", "preset", "iterations", "k", "train_iterations", "envs"])]
     resume: Option<PathBuf>,
     /// Override N (iterations).
     #[arg(long)]
