@@ -40,3 +40,35 @@ pub fn net_body_forces(
     }
     self_contacts
 }
+
+/// Keeps foot `i`'s contact timing in `st` as legged_gym does, one policy step of `dt` at a time:
+/// contacts filtered over two steps (MuJoCo contacts flicker on impacts too), first contact, air
+/// and stance time, and the highest foot height of the last swing. `last_contact` and `swing_peak`
+/// are the caller's per-foot memory. The training env and the evaluation's rebuilt state both keep
+/// their timing through here, so the two agree by construction.
+pub fn update_foot_timing(
+    st: &mut anybipe_state::State,
+    i: usize,
+    contact: bool,
+    last_contact: &mut bool,
+    swing_peak: &mut f32,
+    dt: f32,
+) {
+    let filtered = contact || *last_contact;
+    *last_contact = contact;
+    st.feet_contact[i] = contact;
+    st.feet_first_contact[i] = filtered && st.feet_air_time[i] > 0.0;
+    if st.feet_first_contact[i] {
+        st.feet_last_air_time[i] = st.feet_air_time[i] + dt;
+        st.feet_last_swing_height[i] = *swing_peak;
+    }
+    if filtered {
+        *swing_peak = 0.0;
+        st.feet_air_time[i] = 0.0;
+        st.feet_contact_time[i] += dt;
+    } else {
+        *swing_peak = swing_peak.max(st.feet_height[i]);
+        st.feet_air_time[i] += dt;
+        st.feet_contact_time[i] = 0.0;
+    }
+}

@@ -373,26 +373,16 @@ pub fn estimate(
             } else {
                 [nan; 3]
             };
-            // Contact timing as the training env keeps it (two-step filter, air and stance time).
+            // Contact timing exactly as the training env keeps it.
             let contact = avail("feet_contact") && e.contacts[f];
-            let filtered = contact || last_contacts[f];
-            last_contacts[f] = contact;
-            let dtf = dt as f32;
-            st.feet_contact[f] = contact;
-            st.feet_first_contact[f] = filtered && st.feet_air_time[f] > 0.0;
-            if st.feet_first_contact[f] {
-                st.feet_last_air_time[f] = st.feet_air_time[f] + dtf;
-                st.feet_last_swing_height[f] = swing_peak[f];
-            }
-            if filtered {
-                swing_peak[f] = 0.0;
-                st.feet_air_time[f] = 0.0;
-                st.feet_contact_time[f] += dtf;
-            } else {
-                swing_peak[f] = swing_peak[f].max(st.feet_height[f]);
-                st.feet_air_time[f] += dtf;
-                st.feet_contact_time[f] = 0.0;
-            }
+            anybipe_sim::contact::update_foot_timing(
+                &mut st,
+                f,
+                contact,
+                &mut last_contacts[f],
+                &mut swing_peak[f],
+                dt as f32,
+            );
         }
         if gait {
             st.gait_phase = (st.episode_time / st.gait_period).fract();

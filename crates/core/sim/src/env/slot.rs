@@ -323,24 +323,14 @@ impl Slot {
             let f = self.body_forces[body];
             st.feet_contact_forces[i] = f.map(|x| x as f32);
             let contact = f[2] > threshold;
-            // legged_gym filters contacts over two steps: MuJoCo contacts flicker on impacts too.
-            let filtered = contact || self.last_contacts[i];
-            self.last_contacts[i] = contact;
-            st.feet_first_contact[i] = filtered && st.feet_air_time[i] > 0.0;
-            st.feet_contact[i] = contact;
-            if st.feet_first_contact[i] {
-                st.feet_last_air_time[i] = st.feet_air_time[i] + dt;
-                st.feet_last_swing_height[i] = self.swing_peak[i];
-            }
-            if filtered {
-                self.swing_peak[i] = 0.0;
-                st.feet_air_time[i] = 0.0;
-                st.feet_contact_time[i] += dt;
-            } else {
-                self.swing_peak[i] = self.swing_peak[i].max(st.feet_height[i]);
-                st.feet_air_time[i] += dt;
-                st.feet_contact_time[i] = 0.0;
-            }
+            crate::contact::update_foot_timing(
+                st,
+                i,
+                contact,
+                &mut self.last_contacts[i],
+                &mut self.swing_peak[i],
+                dt,
+            );
         }
         for (i, &body) in robot.penalize_bodies.iter().enumerate() {
             let f = self.body_forces[body];
