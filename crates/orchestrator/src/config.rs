@@ -50,6 +50,13 @@ pub struct LoopConfig {
     pub reference_first: bool,
     /// Seed of the offline designer.
     pub seed: u64,
+    /// Reality: a folder of real-robot logs, `<folder>/iter_<i>/<candidate>/*.mcap` (relative to
+    /// the task file), evaluated with the twin for candidates that passed SA; empty: none.
+    pub reality_logs: String,
+    /// Reality: a shell command that deploys a candidate that passed SA in the twin and writes
+    /// the state-tracker log of the deployment to `$ANYBIPE_LOG` (it is given `$ANYBIPE_POLICY`,
+    /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`); empty: none.
+    pub deploy_hook: String,
 }
 
 /// The two presets.
@@ -84,8 +91,10 @@ impl Preset {
                 supervisor: SupervisorKind::Halving,
                 rungs: 2,
                 keep: 0.5,
-                reference_first: false,
+                reference_first: true,
                 seed: 1,
+                reality_logs: String::new(),
+                deploy_hook: String::new(),
             },
             Preset::Paper => LoopConfig {
                 iterations: 5,
@@ -101,6 +110,8 @@ impl Preset {
                 keep: 1.0,
                 reference_first: true,
                 seed: 1,
+                reality_logs: String::new(),
+                deploy_hook: String::new(),
             },
         }
     }
@@ -130,7 +141,7 @@ impl LoopConfig {
                 merged.insert(k.clone(), v.clone());
             }
         }
-        let cfg: Self = toml::Value::Table(merged)
+        let mut cfg: Self = toml::Value::Table(merged)
             .try_into()
             .map_err(|e: toml::de::Error| err(e.message().to_string()))?;
         if cfg.iterations == 0 || cfg.k == 0 || cfg.train_iterations == 0 {
@@ -140,6 +151,10 @@ impl LoopConfig {
         }
         if !(cfg.c_bs > 0.0 && cfg.c_bs <= 1.0) || !(cfg.keep > 0.0 && cfg.keep <= 1.0) {
             return Err(err("`c_bs` and `keep` must be in (0, 1]".into()));
+        }
+        if !cfg.reality_logs.is_empty() && Path::new(&cfg.reality_logs).is_relative() {
+            let base = path.parent().unwrap_or(Path::new("."));
+            cfg.reality_logs = base.join(&cfg.reality_logs).display().to_string();
         }
         Ok(cfg)
     }
@@ -176,5 +191,8 @@ mod tests {
         );
         let t: toml::Table = toml::from_str("c_bs = 0.0").unwrap();
         assert!(LoopConfig::resolve(Preset::Quick, path, Some(&t)).is_err());
+        let t: toml::Table = toml::from_str("reality_logs = \"logs\"").unwrap();
+        let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
+        assert_eq!(c.reality_logs, "tasks/logs", "relative to the task file");
     }
 }

@@ -1,13 +1,18 @@
-//! The orchestrator (paper Algorithm 1). So far: the scheduling of candidate trainings as worker
-//! processes ([`scheduler`]): a trait the loop talks to, and the local backend (child processes,
-//! CPU thread shares, one GPU each where there are GPUs, time limits, causes of failure), and the
-//! training supervisor ([`supervisor`]: successive halving on E_train, early stops for diverged
-//! runs, or the paper's fixed length). The loop, its resume and its report follow (issue 7).
+//! The orchestrator (paper Algorithm 1): the loop over worker processes ([`run`]) with its
+//! manifest and resume, the scheduling of jobs ([`scheduler`]: a trait the loop talks to, and the
+//! local backend: child processes, CPU thread shares, one GPU each where there are GPUs, time
+//! limits, causes of failure), the training supervisor ([`supervisor`]: successive halving on
+//! E_train, early stops for diverged runs, or the paper's fixed length), the stage costs
+//! ([`costs`]), what the terminal is told while it runs ([`live`]) and the run report ([`report`]).
 pub mod config;
+pub mod costs;
+pub mod live;
+pub mod report;
 pub mod run;
 pub mod scheduler;
 pub mod supervisor;
 
 pub use config::{LoopConfig, Preset};
+pub use live::{JobView, LiveView, Observer};
 pub use run::{Manifest, RunError, Runner};
-pub use scheduler::{Done, Job, JobId, LocalProcesses, Outcome, Scheduler, detect_gpus};
+pub use scheduler::{Done, Job, JobId, LocalProcesses, Outcome, Scheduler, Wait, detect_gpus};

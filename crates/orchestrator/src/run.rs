@@ -6,12 +6,14 @@
 //! stage is skipped when its output already exists, so a rerun after a crash continues where the
 //! run stopped without redoing work (and the design stage replays the LLM's answers from its cache).
 use crate::config::{LoopConfig, SupervisorKind};
-use crate::scheduler::{Job, Outcome, Scheduler};
+use crate::costs::{Costs, StageCost};
+use crate::live::{JobView, LiveView, Observer, training_eta};
+use crate::scheduler::{Done, Job, Outcome, Scheduler, Wait};
 use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// What stops a run (a candidate's failure never does).
 #[derive(Debug, thiserror::Error)]
@@ -41,8 +43,13 @@ pub struct CandidateRecord {
     pub score: Option<f64>,
     /// How its training ended: `complete`, a supervisor stop, or a job's failure.
     pub training: String,
-    /// SA light of its twin evaluation, when it was among the evaluated.
+    /// SA light of its evaluation (twin, and reality when there were logs), when it was among
+    /// the evaluated.
     pub light: Option<String>,
+    /// Its reality evaluation: how many logs, or why there is none (only candidates that passed
+    /// SA in the twin go to a robot).
+    #[serde(default)]
+    pub reality: Option<String>,
 }
 
 /// One iteration's record.
@@ -108,8 +115,41 @@ pub struct Runner<'a> {
     /// `provider:model`, or None for the task's `[llm]` (or the offline designer).
     pub llm: Option<String>,
     pub scheduler: &'a mut dyn Scheduler,
-    /// Called with one line per event (stage starts and ends), for the terminal.
-    pub progress: &'a mut dyn FnMut(&str),
+    /// Told every event (stage starts and ends) and, while jobs run, the live view.
+    pub observer: &'a mut dyn Observer,
+    /// The stage costs so far (`costs.json`, loaded by [`Runner::run`]).
+    costs: Costs,
+    /// What each submitted job is, by job name, for the live view and the costs.
+    watched: BTreeMap<String, Watched>,
+    /// Training iterations the later rungs of the current iteration will still run (the ETA).
+    later_training: usize,
+}
+
+/// What the loop knows of a submitted job.
+#[derive(Debug, Clone, PartialEq)]
+struct Watched {
+    iteration: Option<usize>,
+    /// `design`, `train`, `eval` or `deploy`.
+    stage: &'static str,
+    candidate: Option<String>,
+    /// For trainings: the folder (its `progress.json`), where it starts and the target.
+    dir: Option<PathBuf>,
+    from: usize,
+    target: Option<usize>,
+}
+
+impl Watched {
+    /// A job that is not a training.
+    fn stage(iteration: Option<usize>, stage: &'static str, candidate: Option<&str>) -> Self {
+        Self {
+            iteration,
+            stage,
+            candidate: candidate.map(str::to_string),
+            dir: None,
+            from: 0,
+            target: None,
+        }
+    }
 }
 
 fn s(p: &Path) -> String {
@@ -124,7 +164,32 @@ fn trained_to(dir: &Path) -> usize {
         .unwrap_or(0) as usize
 }
 
-impl Runner<'_> {
+impl<'a> Runner<'a> {
+    /// A loop that runs stages with `exe` (the `anybipe` binary) on `scheduler`, telling
+    /// `observer` what happens.
+    pub fn new(
+        exe: PathBuf,
+        task: PathBuf,
+        out: PathBuf,
+        cfg: LoopConfig,
+        llm: Option<String>,
+        scheduler: &'a mut dyn Scheduler,
+        observer: &'a mut dyn Observer,
+    ) -> Self {
+        Self {
+            exe,
+            task,
+            out,
+            cfg,
+            llm,
+            scheduler,
+            observer,
+            costs: Costs::default(),
+            watched: BTreeMap::new(),
+            later_training: 0,
+        }
+    }
+
     /// `anybipe train` of `reward` (`reference` or a file) into `out` up to `target`, continuing
     /// a checkpoint that is there, pulled by `pi_ref` when there is one.
     fn train_args(
@@ -133,6 +198,7 @@ impl Runner<'_> {
         out: &Path,
         target: usize,
         pi_ref: Option<&Path>,
+        threads: usize,
     ) -> Vec<String> {
         let mut args: Vec<String> = vec![
             "train".into(),
@@ -145,7 +211,7 @@ impl Runner<'_> {
             "--iterations".into(),
             target.to_string(),
             "--threads".into(),
-            self.cfg.threads_per_job.max(1).to_string(),
+            threads.max(1).to_string(),
         ];
         if self.cfg.envs > 0 {
             args.extend(["--envs".into(), self.cfg.envs.to_string()]);
@@ -171,23 +237,160 @@ impl Runner<'_> {
         }
     }
 
-    /// Runs one job alone and waits for it.
-    fn run_one(&mut self, job: Job) -> (Outcome, PathBuf) {
-        let log = job.log_dir.join("stderr.log");
+    fn submit(&mut self, job: Job, what: Watched) {
+        self.watched.insert(job.name.clone(), what);
         self.scheduler.submit(job);
+    }
+
+    /// Waits for the next job to end, drawing the live view meanwhile, and records its cost.
+    fn next_done(&mut self) -> Option<Done> {
+        loop {
+            match self.scheduler.wait(Duration::from_millis(500)) {
+                Wait::Busy => self.draw(),
+                Wait::Idle => return None,
+                Wait::Done(done) => {
+                    if let Some(w) = self.watched.remove(&done.name) {
+                        let now = SystemTime::now()
+                            .duration_since(UNIX_EPOCH)
+                            .map_or(0.0, |d| d.as_secs_f64());
+                        self.costs.jobs.push(StageCost {
+                            iteration: w.iteration,
+                            stage: w.stage.to_string(),
+                            candidate: w.candidate,
+                            target: w.target,
+                            start_unix: now - done.wall.as_secs_f64(),
+                            wall_s: done.wall.as_secs_f64(),
+                            outcome: done.outcome.describe(),
+                        });
+                        // A record, not an input: a failed write costs the report a row only.
+                        let _ = self.costs.write(&self.out);
+                    }
+                    return Some(done);
+                }
+            }
+        }
+    }
+
+    /// Hands the observer the jobs running now.
+    fn draw(&mut self) {
+        let running = self.scheduler.running();
+        let mut jobs = Vec::new();
+        let mut iteration = None;
+        for (name, elapsed) in &running {
+            let Some(w) = self.watched.get(name) else {
+                continue;
+            };
+            iteration = w.iteration;
+            jobs.push(JobView {
+                name: w.candidate.clone().unwrap_or_else(|| name.clone()),
+                stage: w.stage.to_string(),
+                elapsed_s: elapsed.as_secs_f64(),
+                target: w.target,
+                progress: w
+                    .dir
+                    .as_deref()
+                    .and_then(anybipe_train::progress::Progress::read),
+            });
+        }
+        let queued_iterations: usize = self
+            .watched
+            .iter()
+            .filter(|(n, w)| w.stage == "train" && !running.iter().any(|(r, _)| r == *n))
+            .map(|(_, w)| w.target.unwrap_or(0).saturating_sub(w.from))
+            .sum();
+        let view = LiveView {
+            iteration,
+            eta_s: training_eta(&jobs, queued_iterations, self.later_training),
+            queued: self.scheduler.pending().saturating_sub(running.len()),
+            jobs,
+        };
+        self.observer.live(&view);
+    }
+
+    /// Runs one job alone and waits for it.
+    fn run_one(&mut self, job: Job, what: Watched) -> (Outcome, PathBuf) {
+        let log = job.log_dir.join("stderr.log");
+        self.submit(job, what);
         let mut last = Outcome::SpawnFailed {
             message: "no result".into(),
         };
-        while let Some(done) = self.scheduler.next_done() {
+        while let Some(done) = self.next_done() {
             last = done.outcome;
         }
         (last, log)
+    }
+
+    /// The real-robot logs of a candidate that passed SA in the twin: the deployment hook's log
+    /// (the hook runs once; its log is kept) and the logs in `<reality_logs>/iter_<i>/<name>/`.
+    /// `Err` says why there are none when a hook was configured and failed.
+    fn reality_logs(
+        &mut self,
+        i: usize,
+        name: &str,
+        policy: &Path,
+        eval: &Path,
+        logs: &Path,
+    ) -> (Vec<PathBuf>, Option<String>) {
+        let mut found = Vec::new();
+        let mut problem = None;
+        if !self.cfg.deploy_hook.is_empty() {
+            let log = eval.join("reality").join("deploy.mcap");
+            if !log.exists() {
+                (self.observer).event(&format!(
+                    "iteration {i}: deployment hook for {name} (passed SA in the twin)"
+                ));
+                let mut job = self.job(
+                    &format!("deploy_{name}"),
+                    vec!["-c".into(), self.cfg.deploy_hook.clone()],
+                    1,
+                    logs,
+                );
+                job.program = PathBuf::from("/bin/sh");
+                job.env = vec![
+                    ("ANYBIPE_POLICY".into(), s(policy)),
+                    ("ANYBIPE_TASK".into(), s(&self.task)),
+                    ("ANYBIPE_ITERATION".into(), i.to_string()),
+                    ("ANYBIPE_CANDIDATE".into(), name.to_string()),
+                    ("ANYBIPE_LOG".into(), s(&log)),
+                ];
+                let _ = std::fs::create_dir_all(eval.join("reality"));
+                let (outcome, stderr) =
+                    self.run_one(job, Watched::stage(Some(i), "deploy", Some(name)));
+                if !outcome.is_success() {
+                    problem = Some(format!(
+                        "deployment hook {} (log: {})",
+                        outcome.describe(),
+                        stderr.display()
+                    ));
+                } else if !log.exists() {
+                    problem = Some(format!("the deployment hook wrote no log at {}", log.display()));
+                }
+            }
+            if log.exists() {
+                found.push(log);
+            }
+        }
+        if !self.cfg.reality_logs.is_empty() {
+            let dir = Path::new(&self.cfg.reality_logs)
+                .join(format!("iter_{i}"))
+                .join(name);
+            let mut in_dir: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                .collect();
+            in_dir.sort();
+            found.extend(in_dir);
+        }
+        (found, problem)
     }
 
     /// Runs Algorithm 1 to the end (or continues it), writing `manifest.json` after every stage.
     pub fn run(&mut self) -> Result<Manifest, RunError> {
         std::fs::create_dir_all(&self.out).map_err(|e| file_err(&self.out, e))?;
         let manifest_path = self.out.join(MANIFEST_FILE);
+        self.costs = Costs::load(&self.out);
         let mut manifest = Manifest::default();
         let mut pi_ref: Option<PathBuf> = None;
         // (design dir, best name, its training dir, its evaluation dir) of the last iteration.
@@ -197,15 +400,18 @@ impl Runner<'_> {
             let dir = self.out.join("reference");
             let target = self.cfg.train_iterations;
             if trained_to(&dir) < target {
-                (self.progress)(&format!("reference reward: training to iteration {target}"));
-                let args = self.train_args("reference", &dir, target, None);
+                (self.observer).event(&format!("reference reward: training to iteration {target}"));
+                // Its job's thread share, like a candidate's: one thread keeps it reproducible.
                 let threads = self.cfg.threads_per_job.max(1);
-                let (outcome, log) = self.run_one(self.job(
-                    "train_reference",
-                    args,
-                    threads,
-                    &self.out.join("logs"),
-                ));
+                let args = self.train_args("reference", &dir, target, None, threads);
+                let what = Watched {
+                    dir: Some(dir.clone()),
+                    from: trained_to(&dir),
+                    target: Some(target),
+                    ..Watched::stage(None, "train", Some("reference"))
+                };
+                let job = self.job("train_reference", args, threads, &self.out.join("logs"));
+                let (outcome, log) = self.run_one(job, what);
                 if !outcome.is_success() {
                     return Err(RunError::Stage {
                         iteration: 0,
@@ -222,7 +428,7 @@ impl Runner<'_> {
             let logs = dir.join("logs");
             let design = dir.join("design");
             if !design.join("round.json").exists() {
-                (self.progress)(&format!("iteration {i}: design round (K = {})", self.cfg.k));
+                (self.observer).event(&format!("iteration {i}: design round (K = {})", self.cfg.k));
                 let mut args: Vec<String> = vec![
                     "design".into(),
                     "--task".into(),
@@ -253,7 +459,8 @@ impl Runner<'_> {
                     }
                 }
                 let threads = self.cfg.threads_per_job.max(1);
-                let (outcome, log) = self.run_one(self.job("design", args, threads, &logs));
+                let job = self.job("design", args, threads, &logs);
+                let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "design", None));
                 if !outcome.is_success() {
                     return Err(RunError::Stage {
                         iteration: i,
@@ -282,6 +489,7 @@ impl Runner<'_> {
                                 "not runnable".into()
                             },
                             light: None,
+                            reality: None,
                         },
                     )
                 })
@@ -304,7 +512,17 @@ impl Runner<'_> {
             let rungs = supervisor::rungs(&supervision, self.cfg.train_iterations);
             let mut alive: Vec<String> = sources.keys().cloned().collect();
             for (r, &target) in rungs.iter().enumerate() {
-                (self.progress)(&format!(
+                // Survivors of the later rungs (ceil(keep * n) each) still train their increments.
+                let mut n = alive.len();
+                self.later_training = 0;
+                for w in rungs[r..].windows(2) {
+                    n = match supervision {
+                        Supervision::Halving { keep, .. } => ((n as f64) * keep).ceil() as usize,
+                        Supervision::Fixed => n,
+                    };
+                    self.later_training += n * (w[1] - w[0]);
+                }
+                (self.observer).event(&format!(
                     "iteration {i}: training {} candidates to iteration {target}",
                     alive.len()
                 ));
@@ -313,16 +531,28 @@ impl Runner<'_> {
                     if trained_to(&t) >= target {
                         continue;
                     }
-                    let args = self.train_args(&s(&sources[name]), &t, target, pi_ref.as_deref());
+                    let args = self.train_args(
+                        &s(&sources[name]),
+                        &t,
+                        target,
+                        pi_ref.as_deref(),
+                        self.cfg.threads_per_job,
+                    );
                     let job = self.job(
                         &format!("train_{name}"),
                         args,
                         self.cfg.threads_per_job,
                         &logs,
                     );
-                    self.scheduler.submit(job);
+                    let what = Watched {
+                        dir: Some(t.clone()),
+                        from: trained_to(&t),
+                        target: Some(target),
+                        ..Watched::stage(Some(i), "train", Some(name))
+                    };
+                    self.submit(job, what);
                 }
-                while let Some(done) = self.scheduler.next_done() {
+                while let Some(done) = self.next_done() {
                     let name = done.name.trim_start_matches("train_").to_string();
                     if !done.outcome.is_success() {
                         let rec = records.get_mut(&name).expect("a candidate of the round");
@@ -387,7 +617,7 @@ impl Runner<'_> {
                 let e = eval_dir(name);
                 let policy = train_dir(name).join("policy.onnx");
                 if !e.join("evaluation.json").exists() && policy.exists() {
-                    (self.progress)(&format!("iteration {i}: twin evaluation and SA of {name}"));
+                    (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
                     let args = vec![
                         "eval".into(),
                         s(&policy),
@@ -400,17 +630,65 @@ impl Runner<'_> {
                         "--overwrite".into(),
                     ];
                     let job = self.job(&format!("eval_{name}"), args, 1, &logs);
-                    let (outcome, _) = self.run_one(job);
+                    let (outcome, _) =
+                        self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
                     if !outcome.is_success() {
                         records.get_mut(name).expect("candidate").light =
                             Some(format!("evaluation failed: {}", outcome.describe()));
                         continue;
                     }
                 }
-                if let Ok(ev) = read_json::<anybipe_eval::Evaluation>(&e.join("evaluation.json")) {
-                    records.get_mut(name).expect("candidate").light =
-                        Some(ev.light().name().to_string());
+                let Ok(ev) = read_json::<anybipe_eval::Evaluation>(&e.join("evaluation.json"))
+                else {
+                    continue;
+                };
+                let light = ev.light();
+                let mut reality = None;
+                if light != anybipe_eval::safety::Light::Red && ev.reality.is_empty() {
+                    // Only what passed SA in the twin may go to a robot.
+                    let (found, problem) = self.reality_logs(i, name, &policy, &e, &logs);
+                    reality = problem;
+                    if !found.is_empty() {
+                        (self.observer).event(&format!(
+                            "iteration {i}: reality evaluation of {name} ({} logs)",
+                            found.len()
+                        ));
+                        let mut args = vec![
+                            "eval".into(),
+                            s(&policy),
+                            "--task".into(),
+                            s(&self.task),
+                            "--reward".into(),
+                            s(&sources[name]),
+                            "--out".into(),
+                            s(&e),
+                            "--overwrite".into(),
+                        ];
+                        for l in &found {
+                            args.extend(["--log".into(), s(l)]);
+                        }
+                        let job = self.job(&format!("reality_{name}"), args, 1, &logs);
+                        let (outcome, log) =
+                            self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+                        if !outcome.is_success() {
+                            reality = Some(format!(
+                                "reality evaluation {} (log: {})",
+                                outcome.describe(),
+                                log.display()
+                            ));
+                        }
+                    }
                 }
+                let ev = read_json::<anybipe_eval::Evaluation>(&e.join("evaluation.json")).ok();
+                let rec = records.get_mut(name).expect("candidate");
+                rec.light = Some(ev.as_ref().map_or(light, |v| v.light()).name().to_string());
+                rec.reality = match ev.as_ref().map_or(0, |v| v.reality.len()) {
+                    0 => reality.or_else(|| {
+                        (light == anybipe_eval::safety::Light::Red)
+                            .then(|| "not deployed: failed SA in the twin".to_string())
+                    }),
+                    n => Some(format!("{n} real-robot log(s) evaluated")),
+                };
             }
             let best = scored.first().map(|(n, _)| n.clone());
             let best_safe = top
@@ -432,7 +710,7 @@ impl Runner<'_> {
                 previous = Some((design.clone(), b.clone(), train_dir(b), eval_dir(b)));
             }
             let (sr0, sr1) = round.success_rates();
-            (self.progress)(&format!(
+            (self.observer).event(&format!(
                 "iteration {i}: SR {:.0} % -> {:.0} %, best {} ({}), best passing SA: {}",
                 100.0 * sr0,
                 100.0 * sr1,

@@ -90,12 +90,35 @@ pub struct Done {
     pub device: Option<String>,
 }
 
-/// Where jobs run. `next_done` blocks until one ends.
+/// What [`Scheduler::wait`] saw.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Wait {
+    /// A job ended.
+    Done(Done),
+    /// The time passed with jobs still running or queued.
+    Busy,
+    /// Nothing is queued or running.
+    Idle,
+}
+
+/// Where jobs run.
 pub trait Scheduler {
     /// Queues a job; it starts as soon as there is room.
     fn submit(&mut self, job: Job) -> JobId;
+    /// Waits at most `timeout` for the next job to end (the loop's live view redraws between).
+    fn wait(&mut self, timeout: Duration) -> Wait;
+    /// The jobs running now: name and how long each has run.
+    fn running(&self) -> Vec<(String, Duration)>;
     /// Waits for the next job to end; `None` when nothing is queued or running.
-    fn next_done(&mut self) -> Option<Done>;
+    fn next_done(&mut self) -> Option<Done> {
+        loop {
+            match self.wait(Duration::from_secs(3600)) {
+                Wait::Done(d) => return Some(d),
+                Wait::Busy => continue,
+                Wait::Idle => return None,
+            }
+        }
+    }
     /// Jobs queued or running.
     fn pending(&self) -> usize;
     /// Kills every running job and drops the queue (an interrupted run).
@@ -223,14 +246,22 @@ impl Scheduler for LocalProcesses {
         id
     }
 
-    fn next_done(&mut self) -> Option<Done> {
+    fn running(&self) -> Vec<(String, Duration)> {
+        self.running
+            .iter()
+            .map(|r| (r.job.name.clone(), r.started.elapsed()))
+            .collect()
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Wait {
+        let deadline = Instant::now() + timeout;
         loop {
             self.start_ready();
             if let Some(failed) = self.ended.pop_front() {
-                return Some(failed);
+                return Wait::Done(failed);
             }
             if self.running.is_empty() {
-                return None;
+                return Wait::Idle;
             }
             for i in 0..self.running.len() {
                 let r = &mut self.running[i];
@@ -238,7 +269,7 @@ impl Scheduler for LocalProcesses {
                     Ok(s) => s,
                     Err(e) => {
                         let r = self.running.swap_remove(i);
-                        return Some(Done {
+                        return Wait::Done(Done {
                             id: r.id,
                             name: r.job.name,
                             outcome: Outcome::SpawnFailed {
@@ -263,13 +294,16 @@ impl Scheduler for LocalProcesses {
                     }
                     (None, None) => unreachable!("skipped above"),
                 };
-                return Some(Done {
+                return Wait::Done(Done {
                     id: r.id,
                     name: r.job.name,
                     outcome,
                     wall: r.started.elapsed(),
                     device: r.device,
                 });
+            }
+            if Instant::now() >= deadline {
+                return Wait::Busy;
             }
             std::thread::sleep(self.poll);
         }

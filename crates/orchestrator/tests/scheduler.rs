@@ -1,6 +1,6 @@
 //! The local scheduler with real processes: concurrency within the thread budget, one GPU per job,
 //! time limits, and crashes, failures and unstartable programs each named.
-use anybipe_orchestrator::{Job, LocalProcesses, Outcome, Scheduler};
+use anybipe_orchestrator::{Job, LocalProcesses, Outcome, Scheduler, Wait};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -138,4 +138,20 @@ fn cancel_all_kills_what_runs_and_drops_the_queue() {
     assert_eq!(s.pending(), 0);
     assert_eq!(s.next_done(), None);
     assert!(t0.elapsed() < Duration::from_secs(2));
+}
+
+#[test]
+fn wait_returns_busy_while_a_job_runs_and_names_what_runs() {
+    let d = dir("wait");
+    let mut s = LocalProcesses::new(1, vec![]);
+    s.submit(sh("slow", "sleep 0.5", 1, &d));
+    s.submit(sh("next", "true", 1, &d));
+    assert_eq!(s.wait(Duration::from_millis(50)), Wait::Busy);
+    let running = s.running();
+    assert_eq!(running.len(), 1, "one thread: the second job waits");
+    assert_eq!(running[0].0, "slow");
+    assert!(running[0].1 >= Duration::from_millis(50));
+    let names: Vec<String> = drain(&mut s).into_iter().map(|d| d.name).collect();
+    assert_eq!(names, ["slow", "next"]);
+    assert_eq!(s.wait(Duration::from_millis(10)), Wait::Idle);
 }

@@ -1,7 +1,9 @@
 //! The `anybipe` command line.
 mod design;
 mod eval;
+mod live;
 mod loading;
+mod report;
 mod reward;
 mod run;
 mod simulate;
@@ -38,6 +40,10 @@ enum Command {
     /// offline designer), trained in parallel worker processes under the supervisor, the top share
     /// evaluated in the twin with SA, the best safe policy as the next reference; resumable.
     Run(run::RunArgs),
+    /// The report of a run folder: one self-contained HTML page (Table 5 of the run, SR, SA
+    /// lights, the best policy's Table 2, training curves, the best reward's code, the cost of each
+    /// stage) and a terminal summary. `anybipe run` writes it at its end too.
+    Report(report::ReportArgs),
     /// Reward candidates: check a batch end to end (validate, compile, sandboxed smoke check),
     /// or print the reward form.
     #[command(subcommand)]
@@ -81,6 +87,7 @@ fn main() -> Result<()> {
         Command::Design(args) => design::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Run(args) => run::run(args),
+        Command::Report(args) => report::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),
     }
 }

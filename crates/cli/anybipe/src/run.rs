@@ -1,5 +1,5 @@
 //! `anybipe run`: the closed loop (paper Algorithm 1) over worker processes, resumable.
-use anybipe_orchestrator::config::LoopConfig;
+use anybipe_orchestrator::config::{LoopConfig, SupervisorKind};
 use anybipe_orchestrator::run::MANIFEST_FILE;
 use anybipe_orchestrator::{LocalProcesses, Preset, Runner, detect_gpus};
 use anybipe_sim::TaskConfig;
@@ -24,7 +24,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "runs/run")]
     out: PathBuf,
     /// Continue the run in this folder with its own config (after a crash or kill at any point).
-    #[arg(long, conflicts_with_all = ["llm", "out", "preset", "iterations", "k", "train_iterations", "envs"])]
+    #[arg(long, conflicts_with_all = ["llm", "out", "preset", "iterations", "k", "train_iterations", "envs", "supervisor"])]
     resume: Option<PathBuf>,
     /// Override N (iterations).
     #[arg(long)]
@@ -38,6 +38,10 @@ pub struct RunArgs {
     /// Override the envs per training.
     #[arg(long)]
     envs: Option<usize>,
+    /// Override the training supervisor: `halving` (successive halving on E_train) or `fixed`
+    /// (every candidate trains the full length, as the paper does).
+    #[arg(long, value_parser = ["halving", "fixed"])]
+    supervisor: Option<String>,
 }
 
 /// What a run folder's `config.toml` holds: everything needed to resume it.
@@ -91,6 +95,14 @@ pub fn run(args: RunArgs) -> Result<()> {
             if let Some(e) = args.envs {
                 loop_cfg.envs = e;
             }
+            match args.supervisor.as_deref() {
+                Some("fixed") => loop_cfg.supervisor = SupervisorKind::Fixed,
+                Some(_) => {
+                    loop_cfg.supervisor = SupervisorKind::Halving;
+                    loop_cfg.rungs = loop_cfg.rungs.max(2);
+                }
+                None => {}
+            }
             let cfg = RunConfig {
                 task: std::path::absolute(&path)?,
                 llm: args.llm.clone(),
@@ -125,17 +137,19 @@ pub fn run(args: RunArgs) -> Result<()> {
     );
     let mut scheduler = LocalProcesses::new(threads, gpus);
     let t0 = std::time::Instant::now();
-    let mut progress = |line: &str| println!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64());
-    let mut runner = Runner {
-        exe: std::env::current_exe().context("locating the anybipe binary")?,
-        task: cfg.task.clone(),
-        out: std::path::absolute(&out)?,
-        cfg: cfg.loop_cfg.clone(),
-        llm: cfg.llm.clone(),
-        scheduler: &mut scheduler,
-        progress: &mut progress,
-    };
+    let mut terminal = crate::live::Terminal::new(t0);
+    let mut runner = Runner::new(
+        std::env::current_exe().context("locating the anybipe binary")?,
+        cfg.task.clone(),
+        std::path::absolute(&out)?,
+        cfg.loop_cfg.clone(),
+        cfg.llm.clone(),
+        &mut scheduler,
+        &mut terminal,
+    );
     let manifest = runner.run()?;
+    drop(runner);
+    drop(terminal);
     for it in &manifest.iterations {
         println!(
             "iteration {}: SR {:.0} % -> {:.0} %; best {}; passed SA: {}",
@@ -159,10 +173,13 @@ pub fn run(args: RunArgs) -> Result<()> {
             "no candidate passed SA's base level; nothing is deployable (see each iteration's eval/)"
         ),
     }
+    let (page, _) = crate::report::write(&out, None, &[])?;
     println!(
-        "done in {:.0} s; manifest: {}",
+        "done in {:.0} s; manifest: {}; report: {} (terminal summary: anybipe report {})",
         t0.elapsed().as_secs_f64(),
-        out.join(MANIFEST_FILE).display()
+        out.join(MANIFEST_FILE).display(),
+        page.display(),
+        out.display()
     );
     Ok(())
 }

@@ -168,6 +168,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
             .expect("valid template"),
     );
     let summary = trainer.run(&mut |log| {
+        // Best effort: the live view of `anybipe run` reads it; training goes on without it.
+        let _ = anybipe_train::progress::Progress::of(log).write(&args.out);
         bar.set_position(log.iteration as u64);
         bar.set_message(format!(
             "{:>7.0} steps/s  reward {:>8.2}  ep len {:>6.1}  success {:.3}  std {:.2}",

@@ -705,11 +705,28 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
     }
 }
 
+/// A headless Chromium (scripts/setup-chromium.sh installs Debian's package).
+fn chromium() -> String {
+    for c in ["chromium", "chromium-browser"] {
+        if Command::new("sh")
+            .args(["-c", &format!("command -v {c}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+        {
+            return c.to_string();
+        }
+    }
+    panic!("the report test needs a headless Chromium: run scripts/setup-chromium.sh");
+}
+
 #[test]
-fn run_trains_the_reference_reward_first_when_asked_and_uses_its_policy_as_teacher() {
+fn run_trains_the_reference_first_deploys_what_passed_sa_and_reports_it_in_chromium() {
     let dir = tmp("cli_run_reference");
     std::fs::create_dir_all(&dir).unwrap();
     let task = Path::new(&dir).join("task.toml");
+    // A short twin schedule (a freshly started policy stands that long), every candidate
+    // evaluated, and a deployment hook whose "robot" repeats the twin's run: the twin log.
+    let hook = r#"cp "$(dirname "$ANYBIPE_LOG")/../twin_flat.mcap" "$ANYBIPE_LOG" && echo "$ANYBIPE_CANDIDATE" >> "$(dirname "$ANYBIPE_TASK")/deployed""#;
     let toml = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
         .unwrap()
         .replace(
@@ -719,7 +736,9 @@ fn run_trains_the_reference_reward_first_when_asked_and_uses_its_policy_as_teach
                 repo().join("robots/pointfoot/robot.toml").display()
             ),
         )
-        + "\n[loop]\nreference_first = true\niterations = 1\nk = 2\ntrain_iterations = 4\nenvs = 8\n";
+        + &format!(
+            "\n[loop]\nreference_first = true\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
+        );
     std::fs::write(&task, toml).unwrap();
     let out = format!("{dir}/run");
     let o = anybipe(&["run", task.to_str().unwrap(), "--out", out.as_str()]);
@@ -737,4 +756,59 @@ fn run_trains_the_reference_reward_first_when_asked_and_uses_its_policy_as_teach
         log.contains("reference: ONNX policy") && log.contains("reference/policy.onnx"),
         "{log}"
     );
+    // Only candidates that passed SA in the twin went to the "robot", and their evaluation
+    // has a reality column.
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(Path::new(&out).join("manifest.json")).unwrap())
+            .unwrap();
+    let deployed = std::fs::read_to_string(Path::new(&dir).join("deployed")).unwrap_or_default();
+    let mut passed = 0;
+    for c in m["iterations"][0]["candidates"].as_array().unwrap() {
+        let name = c["name"].as_str().unwrap();
+        let reality = c["reality"].as_str().unwrap_or("");
+        if deployed.lines().any(|l| l == name) {
+            passed += 1;
+            assert_eq!(reality, "1 real-robot log(s) evaluated", "{c}");
+            let table = std::fs::read_to_string(
+                Path::new(&out).join(format!("iter_0/eval/{name}/table2.md")),
+            )
+            .unwrap();
+            // The reality column is named after the log (here a copy of a twin log: deploy.mcap).
+            assert!(table.contains(":deploy |"), "{table}");
+        } else {
+            assert_eq!(reality, "not deployed: failed SA in the twin", "{c}");
+            assert_eq!(c["light"], "red", "{c}");
+        }
+    }
+    assert!(passed > 0, "no candidate stood 0.2 s in the twin: {m}");
+    // The report: the terminal summary, and the page as Chromium builds it.
+    let o = anybipe(&["report", out.as_str()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("E_train max (mean)") && t.contains("human-engineered reward: E_train 0."),
+        "{t}"
+    );
+    let page = Path::new(&out).join("report.html");
+    let dom = Command::new(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--dump-dom",
+            &format!("file://{}", page.display()),
+        ])
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&dom.stdout).to_string();
+    for id in ["table5", "candidates", "table2", "curves", "supervisor", "costs", "tokens", "code"] {
+        assert!(dom.contains(&format!("id=\"{id}\"")), "{id} missing from the DOM");
+    }
+    // Two candidates and R_ref as curves; a candidate row per candidate with its SA light.
+    assert_eq!(dom.matches("<polyline").count(), 3, "{dom}");
+    assert!(dom.matches("class=\"light ").count() >= 2, "{dom}");
+    assert!(dom.contains("human-engineered reward (R_ref)") && dom.contains("pub fn "));
+    for stage in ["<td>design</td>", "<td>train</td>", "<td>eval</td>", "<td>deploy</td>"] {
+        assert!(dom.contains(stage), "{stage} missing from the costs");
+    }
 }

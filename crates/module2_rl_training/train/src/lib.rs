@@ -8,8 +8,10 @@ pub mod nn;
 pub mod normalizer;
 pub mod onnx;
 pub mod ppo;
+pub mod progress;
 pub mod reference;
 pub mod tensorboard;
+pub mod tensorboard_read;
 pub mod trainer;
 
 pub use config::TrainConfig;

@@ -259,7 +259,7 @@ fn crc32c(data: &[u8]) -> u32 {
 }
 
 /// The masked CRC TFRecord stores.
-fn masked_crc32c(data: &[u8]) -> u32 {
+pub(crate) fn masked_crc32c(data: &[u8]) -> u32 {
     let crc = crc32c(data);
     crc.rotate_right(15).wrapping_add(0xa282_ead8)
 }
@@ -353,79 +353,7 @@ mod tests {
         ))
     }
 
-    /// Splits a TFRecord stream, checking both CRCs of every record.
-    fn read_records(bytes: &[u8]) -> Vec<Vec<u8>> {
-        let mut out = Vec::new();
-        let mut at = 0;
-        while at < bytes.len() {
-            let len_bytes = &bytes[at..at + 8];
-            let len = u64::from_le_bytes(len_bytes.try_into().unwrap()) as usize;
-            let len_crc = u32::from_le_bytes(bytes[at + 8..at + 12].try_into().unwrap());
-            assert_eq!(len_crc, masked_crc32c(len_bytes), "length CRC");
-            let data = &bytes[at + 12..at + 12 + len];
-            let data_crc =
-                u32::from_le_bytes(bytes[at + 12 + len..at + 16 + len].try_into().unwrap());
-            assert_eq!(data_crc, masked_crc32c(data), "data CRC");
-            out.push(data.to_vec());
-            at += 16 + len;
-        }
-        assert_eq!(at, bytes.len());
-        out
-    }
-
-    /// A tiny protobuf decoder for the tests: (field, wire, payload) triples.
-    #[derive(Debug)]
-    enum Field {
-        Varint(u64),
-        Fixed64([u8; 8]),
-        Fixed32([u8; 4]),
-        Bytes(Vec<u8>),
-    }
-
-    fn get_varint(b: &[u8], at: &mut usize) -> u64 {
-        let mut v = 0u64;
-        let mut shift = 0;
-        loop {
-            let byte = b[*at];
-            *at += 1;
-            v |= ((byte & 0x7F) as u64) << shift;
-            if byte & 0x80 == 0 {
-                return v;
-            }
-            shift += 7;
-        }
-    }
-
-    fn decode(b: &[u8]) -> Vec<(u32, Field)> {
-        let mut at = 0;
-        let mut out = Vec::new();
-        while at < b.len() {
-            let key = get_varint(b, &mut at);
-            let field = (key >> 3) as u32;
-            let f = match key & 7 {
-                0 => Field::Varint(get_varint(b, &mut at)),
-                1 => {
-                    let v = b[at..at + 8].try_into().unwrap();
-                    at += 8;
-                    Field::Fixed64(v)
-                }
-                2 => {
-                    let len = get_varint(b, &mut at) as usize;
-                    let v = b[at..at + len].to_vec();
-                    at += len;
-                    Field::Bytes(v)
-                }
-                5 => {
-                    let v = b[at..at + 4].try_into().unwrap();
-                    at += 4;
-                    Field::Fixed32(v)
-                }
-                w => panic!("unexpected wire type {w}"),
-            };
-            out.push((field, f));
-        }
-        out
-    }
+    use crate::tensorboard_read::{Field, decode, records, varint};
 
     fn bytes_of(fields: &[(u32, Field)], field: u32) -> Vec<u8> {
         fields
@@ -466,7 +394,7 @@ mod tests {
             put_varint(&mut b, v);
             assert_eq!(b.len(), varint_len(v));
             let mut at = 0;
-            assert_eq!(get_varint(&b, &mut at), v);
+            assert_eq!(varint(&b, &mut at), Some(v));
         }
         let mut b = Vec::new();
         put_varint(&mut b, -1i64 as u64);
@@ -490,10 +418,11 @@ mod tests {
             // dropped here: flushes
         }
         let bytes = std::fs::read(&path).unwrap();
-        let records = read_records(&bytes);
+        let records = records(&bytes).unwrap();
         assert_eq!(records.len(), 4);
+        let decode = |b: &[u8]| decode(b).unwrap();
 
-        let first = decode(&records[0]);
+        let first = decode(records[0]);
         assert_eq!(bytes_of(&first, EVENT_FILE_VERSION), b"brain.Event:2");
         match first[0] {
             (EVENT_WALL_TIME, Field::Fixed64(b)) => {
@@ -503,7 +432,7 @@ mod tests {
             ref other => panic!("{other:?}"),
         }
 
-        let scalar = decode(&records[1]);
+        let scalar = decode(records[1]);
         assert_eq!(varint_of(&scalar, EVENT_STEP), 3);
         let summary = decode(&bytes_of(&scalar, EVENT_SUMMARY));
         let value = decode(&bytes_of(&summary, SUMMARY_VALUE));
@@ -513,10 +442,10 @@ mod tests {
             ref other => panic!("{other:?}"),
         }
 
-        let negative = decode(&records[2]);
+        let negative = decode(records[2]);
         assert_eq!(varint_of(&negative, EVENT_STEP) as i64, -2);
 
-        let text = decode(&records[3]);
+        let text = decode(records[3]);
         let summary = decode(&bytes_of(&text, EVENT_SUMMARY));
         let value = decode(&bytes_of(&summary, SUMMARY_VALUE));
         assert_eq!(bytes_of(&value, VALUE_TAG), b"hparams");

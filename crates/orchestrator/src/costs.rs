@@ -1,0 +1,126 @@
+//! `costs.json` of a run: the wall time of every stage job (design rounds, trainings per rung,
+//! twin evaluations, deployments), appended as each ends. It survives a resume, so the report
+//! sums the whole run's cost even when it was interrupted; a job killed with the run is not in it.
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Name of the file in the run folder.
+pub const COSTS_FILE: &str = "costs.json";
+
+/// One stage job as it ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageCost {
+    /// Iteration of Algorithm 1; `None` for the reference reward's training.
+    pub iteration: Option<usize>,
+    /// `design`, `train`, `eval` or `deploy`.
+    pub stage: String,
+    /// The candidate, for trainings, evaluations and deployments.
+    pub candidate: Option<String>,
+    /// For trainings: the iteration it trained to (the supervisor's rung).
+    pub target: Option<usize>,
+    /// When it started (Unix seconds) and its wall time (s).
+    pub start_unix: f64,
+    pub wall_s: f64,
+    /// How it ended (`finished`, or the cause).
+    pub outcome: String,
+}
+
+/// Every stage job of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Costs {
+    pub jobs: Vec<StageCost>,
+}
+
+impl Costs {
+    /// The run folder's ledger, empty when there is none yet (or it cannot be parsed: it is a
+    /// record, never an input a run depends on).
+    pub fn load(dir: &Path) -> Self {
+        std::fs::read(dir.join(COSTS_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default()
+    }
+
+    /// Writes the ledger atomically into `dir`.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let json = serde_json::to_vec_pretty(self).expect("serialisable");
+        anybipe_sim::codec::write_atomic(&dir.join(COSTS_FILE), &json)
+    }
+
+    /// Elapsed time (s) the jobs matching `stage` and `iteration` (all: `None`) took together:
+    /// the union of their intervals, so parallel jobs count once and a pause between a crash and
+    /// its resume not at all.
+    pub fn elapsed(&self, iteration: Option<usize>, stage: Option<&str>) -> f64 {
+        let mut spans: Vec<(f64, f64)> = self
+            .matching(iteration, stage)
+            .map(|j| (j.start_unix, j.start_unix + j.wall_s))
+            .collect();
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut total = 0.0;
+        let mut current: Option<(f64, f64)> = None;
+        for (a, b) in spans {
+            match &mut current {
+                Some((_, end)) if a <= *end => *end = end.max(b),
+                _ => {
+                    if let Some((s, e)) = current {
+                        total += e - s;
+                    }
+                    current = Some((a, b));
+                }
+            }
+        }
+        total + current.map_or(0.0, |(s, e)| e - s)
+    }
+
+    fn matching(
+        &self,
+        iteration: Option<usize>,
+        stage: Option<&str>,
+    ) -> impl Iterator<Item = &StageCost> {
+        self.jobs
+            .iter()
+            .filter(move |j| iteration.is_none() || j.iteration == iteration)
+            .filter(move |j| stage.is_none_or(|s| j.stage == s))
+    }
+
+    /// Total wall time (s) of the jobs that match `stage` (all stages: `None`) in `iteration`
+    /// (all: `None`).
+    pub fn total(&self, iteration: Option<usize>, stage: Option<&str>) -> f64 {
+        self.matching(iteration, stage).map(|j| j.wall_s).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(iteration: usize, stage: &str, start: f64, wall: f64) -> StageCost {
+        StageCost {
+            iteration: Some(iteration),
+            stage: stage.into(),
+            candidate: None,
+            target: None,
+            start_unix: start,
+            wall_s: wall,
+            outcome: "finished".into(),
+        }
+    }
+
+    #[test]
+    fn parallel_jobs_count_once_in_elapsed_and_fully_in_total() {
+        let c = Costs {
+            jobs: vec![
+                job(0, "train", 0.0, 10.0),
+                job(0, "train", 2.0, 10.0),
+                job(0, "train", 20.0, 5.0),
+                job(0, "eval", 30.0, 3.0),
+                job(1, "train", 100.0, 1.0),
+            ],
+        };
+        assert_eq!(c.total(Some(0), Some("train")), 25.0);
+        assert_eq!(c.elapsed(Some(0), Some("train")), 17.0);
+        assert_eq!(c.elapsed(Some(0), None), 20.0);
+        assert_eq!(c.elapsed(None, None), 21.0);
+        assert_eq!(c.elapsed(Some(2), None), 0.0);
+    }
+}

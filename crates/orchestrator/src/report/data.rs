@@ -1,0 +1,306 @@
+//! Gathers what the report shows from a run folder.
+use crate::costs::Costs;
+use crate::run::{MANIFEST_FILE, Manifest};
+use anybipe_train::tensorboard_read::{Scalars, read_scalars};
+use std::path::{Path, PathBuf};
+
+/// A run folder the report cannot read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+}
+
+/// One candidate of one iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidateRow {
+    pub name: String,
+    pub category: String,
+    pub trained_to: usize,
+    pub e_train: Option<f64>,
+    pub score: Option<f64>,
+    pub training: String,
+    pub light: Option<String>,
+    pub reality: Option<String>,
+    /// E_train (`Train/mean_success`) per training iteration.
+    pub curve: Vec<(i64, f32)>,
+}
+
+/// One iteration of Algorithm 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationRow {
+    pub index: usize,
+    pub source: String,
+    pub success_rate: (f64, f64),
+    pub candidates: Vec<CandidateRow>,
+    pub best: Option<String>,
+    pub best_safe: Option<String>,
+    /// LLM tokens paid (prompt, completion), replayed answers, USD; `None` for the offline designer.
+    pub tokens: Option<(u64, u64, usize, f64)>,
+}
+
+impl IterationRow {
+    /// E_train's batch max and batch mean over the candidates that have one (Table 5).
+    pub fn e_train_max_mean(&self) -> Option<(f64, f64)> {
+        let e: Vec<f64> = self.candidates.iter().filter_map(|c| c.e_train).collect();
+        if e.is_empty() {
+            return None;
+        }
+        let max = e.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Some((max, e.iter().sum::<f64>() / e.len() as f64))
+    }
+}
+
+/// One stage's cost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageRow {
+    /// `reference`, or `iteration <i>`.
+    pub scope: String,
+    pub stage: String,
+    pub jobs: usize,
+    /// Elapsed (parallel jobs once) and summed job time (s).
+    pub elapsed_s: f64,
+    pub job_s: f64,
+}
+
+/// A second run of the same task to set beside this one (the supervisor's measured saving).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    pub label: String,
+    pub supervisor: String,
+    pub training_elapsed_s: f64,
+    pub training_iterations: usize,
+    pub best_e_train: Option<f64>,
+}
+
+/// Everything the report shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportData {
+    pub dir: PathBuf,
+    /// `config.toml` as written by `anybipe run` (shown verbatim).
+    pub config: String,
+    pub supervisor: String,
+    pub finished: bool,
+    pub iterations: Vec<IterationRow>,
+    /// E_train of the human-engineered reward's training, when the run trained it.
+    pub reference_e_train: Option<f64>,
+    pub reference_curve: Vec<(i64, f32)>,
+    pub stages: Vec<StageRow>,
+    /// Total elapsed (s) and training elapsed (s) of the run.
+    pub total_elapsed_s: f64,
+    pub training_elapsed_s: f64,
+    /// Training iterations run, and what a fixed full length would have run for these candidates.
+    pub training_iterations: usize,
+    pub fixed_iterations: usize,
+    /// The policy shown: the final best that passed SA, else the best by score that was evaluated.
+    pub shown: Option<(usize, String, bool)>,
+    pub table2: Option<String>,
+    pub code: Option<String>,
+    pub comparisons: Vec<Comparison>,
+}
+
+fn file_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
+    ReportError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn json(path: &Path) -> Option<serde_json::Value> {
+    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+}
+
+/// `Train/mean_success` of a training folder (empty without event files).
+fn curve(dir: &Path) -> Vec<(i64, f32)> {
+    read_scalars(dir)
+        .ok()
+        .and_then(|mut s: Scalars| s.remove("Train/mean_success"))
+        .unwrap_or_default()
+}
+
+/// Tokens of an iteration's LLM ledger (`design/llm/ledger.json`).
+fn tokens(dir: &Path) -> Option<(u64, u64, usize, f64)> {
+    let l: anybipe_llm::ledger::Ledger =
+        serde_json::from_slice(&std::fs::read(dir.join("design/llm/ledger.json")).ok()?).ok()?;
+    let u = l.paid_usage();
+    let replayed = l.entries.iter().filter(|e| e.replayed).count();
+    Some((
+        u.prompt_tokens as u64,
+        u.completion_tokens as u64,
+        replayed,
+        l.spent(),
+    ))
+}
+
+impl ReportData {
+    /// Reads a run folder (`manifest.json` must exist; everything else is optional).
+    pub fn load(dir: &Path) -> Result<Self, ReportError> {
+        let mpath = dir.join(MANIFEST_FILE);
+        let bytes = std::fs::read(&mpath).map_err(|e| {
+            file_err(&mpath, format!("{e} (is this a folder written by `anybipe run`?)"))
+        })?;
+        let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| file_err(&mpath, e))?;
+        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
+        let cfg: Option<toml::Table> = toml::from_str(&config).ok();
+        let loop_cfg = cfg.as_ref().and_then(|c| c.get("loop")).and_then(|l| l.as_table());
+        let supervisor = loop_cfg
+            .and_then(|l| l.get("supervisor"))
+            .and_then(|v| v.as_str())
+            .unwrap_or("unknown")
+            .to_string();
+        let full = loop_cfg
+            .and_then(|l| l.get("train_iterations"))
+            .and_then(|v| v.as_integer())
+            .unwrap_or(0) as usize;
+        let mut iterations = Vec::new();
+        let mut training_iterations = 0;
+        let mut fixed_iterations = 0;
+        for it in &manifest.iterations {
+            let idir = dir.join(format!("iter_{}", it.index));
+            let candidates: Vec<CandidateRow> = it
+                .candidates
+                .iter()
+                .map(|c| CandidateRow {
+                    name: c.name.clone(),
+                    category: c.category.clone(),
+                    trained_to: c.trained_to,
+                    e_train: c.e_train,
+                    score: c.score,
+                    training: c.training.clone(),
+                    light: c.light.clone(),
+                    reality: c.reality.clone(),
+                    curve: curve(&idir.join("train").join(&c.name)),
+                })
+                .collect();
+            for c in &candidates {
+                training_iterations += c.trained_to;
+                if c.category == "runnable" {
+                    fixed_iterations += full;
+                }
+            }
+            iterations.push(IterationRow {
+                index: it.index,
+                source: it.source.clone(),
+                success_rate: it.success_rate,
+                candidates,
+                best: it.best.clone(),
+                best_safe: it.best_safe.clone(),
+                tokens: tokens(&idir),
+            });
+        }
+        let reference = dir.join("reference");
+        let reference_e_train = json(&reference.join("selection.json"))
+            .and_then(|v| v["e_train"].as_f64());
+        if let Some(v) = json(&reference.join("selection.json")) {
+            training_iterations += v["iteration"].as_u64().unwrap_or(0) as usize;
+            fixed_iterations += full;
+        }
+        let costs = Costs::load(dir);
+        let stages = stage_rows(&costs);
+        // The policy shown: the final best passing SA, else the best evaluated by score.
+        let shown = match &manifest.best {
+            Some(b) => Some((b.iteration, b.name.clone(), true)),
+            None => iterations.iter().rev().find_map(|it| {
+                let mut ev: Vec<&CandidateRow> =
+                    it.candidates.iter().filter(|c| c.light.is_some()).collect();
+                ev.sort_by(|a, b| b.score.partial_cmp(&a.score).unwrap_or(std::cmp::Ordering::Equal));
+                ev.first().map(|c| (it.index, c.name.clone(), false))
+            }),
+        };
+        let (table2, code) = match &shown {
+            Some((i, name, _)) => {
+                let idir = dir.join(format!("iter_{i}"));
+                (
+                    std::fs::read_to_string(idir.join("eval").join(name).join("table2.md")).ok(),
+                    std::fs::read_to_string(
+                        idir.join("design/candidates").join(name).join("source.rs"),
+                    )
+                    .ok(),
+                )
+            }
+            None => (None, None),
+        };
+        let best_e = iterations
+            .iter()
+            .filter_map(|i| i.e_train_max_mean().map(|m| m.0))
+            .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))));
+        let mut data = Self {
+            dir: dir.to_path_buf(),
+            config,
+            supervisor: supervisor.clone(),
+            finished: manifest.finished,
+            iterations,
+            reference_e_train,
+            reference_curve: curve(&reference),
+            stages,
+            total_elapsed_s: costs.elapsed(None, None),
+            training_elapsed_s: costs.elapsed(None, Some("train")),
+            training_iterations,
+            fixed_iterations,
+            shown,
+            table2,
+            code,
+            comparisons: vec![],
+        };
+        data.comparisons.push(Comparison {
+            label: format!("this run ({})", dir.display()),
+            supervisor,
+            training_elapsed_s: data.training_elapsed_s,
+            training_iterations,
+            best_e_train: best_e,
+        });
+        Ok(data)
+    }
+
+    /// Adds another run of the same task beside this one (e.g. the same preset with the fixed
+    /// training length, to measure what the supervisor saves).
+    pub fn compare_with(&mut self, other: &Path) -> Result<(), ReportError> {
+        let o = Self::load(other)?;
+        let mut c = o.comparisons[0].clone();
+        c.label = format!("compared run ({})", other.display());
+        self.comparisons.push(c);
+        Ok(())
+    }
+
+    /// The best E_train of the run (over all iterations and candidates).
+    pub fn best_e_train(&self) -> Option<f64> {
+        self.comparisons.first().and_then(|c| c.best_e_train)
+    }
+}
+
+fn stage_rows(costs: &Costs) -> Vec<StageRow> {
+    let mut scopes: Vec<Option<usize>> = costs.jobs.iter().map(|j| j.iteration).collect();
+    scopes.sort();
+    scopes.dedup();
+    let mut rows = Vec::new();
+    for scope in scopes {
+        for stage in ["design", "train", "eval", "deploy"] {
+            let jobs = costs
+                .jobs
+                .iter()
+                .filter(|j| j.iteration == scope && j.stage == stage)
+                .count();
+            if jobs == 0 {
+                continue;
+            }
+            // The reference's training has no iteration; `elapsed(None, ..)` would mean "all".
+            let (elapsed_s, job_s) = match scope {
+                Some(_) => (costs.elapsed(scope, Some(stage)), costs.total(scope, Some(stage))),
+                None => {
+                    let only = Costs {
+                        jobs: costs.jobs.iter().filter(|j| j.iteration.is_none()).cloned().collect(),
+                    };
+                    (only.elapsed(None, Some(stage)), only.total(None, Some(stage)))
+                }
+            };
+            rows.push(StageRow {
+                scope: scope.map_or("reference".into(), |i| format!("iteration {i}")),
+                stage: stage.into(),
+                jobs,
+                elapsed_s,
+                job_s,
+            });
+        }
+    }
+    rows
+}

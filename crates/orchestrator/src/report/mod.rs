@@ -1,0 +1,17 @@
+//! `anybipe report`: one self-contained HTML page and a terminal summary of a run folder: the
+//! paper's Table 5 for the run (E_train per iteration against the human-engineered reward), SR,
+//! SA lights per candidate, the best policy's Table 2, training curves as inline SVG, the best
+//! reward's code, and the time and token cost of every stage. Everything is read from the files a
+//! run leaves (manifest, costs, selection, TensorBoard events, evaluations, LLM ledgers), so a
+//! report can be made of a run that is still going or was interrupted.
+mod data;
+mod html;
+mod svg;
+mod text;
+
+pub use data::{CandidateRow, Comparison, IterationRow, ReportData, ReportError, StageRow};
+pub use html::render_html;
+pub use text::render_text;
+
+/// Name of the page `anybipe run` writes into its folder.
+pub const REPORT_FILE: &str = "report.html";

@@ -1,0 +1,70 @@
+//! The report's terminal summary: the same figures as the page, in plain text.
+use super::data::ReportData;
+
+fn num(x: Option<f64>) -> String {
+    x.map_or("-".into(), |v| format!("{v:.4}"))
+}
+
+/// The summary, ending with a newline.
+pub fn render_text(d: &ReportData) -> String {
+    let mut s = format!(
+        "run {} ({}; supervisor {}; {:.0} s in recorded stages, {:.0} s training)\n",
+        d.dir.display(),
+        if d.finished { "finished" } else { "not finished" },
+        d.supervisor,
+        d.total_elapsed_s,
+        d.training_elapsed_s
+    );
+    s.push_str("iteration  SR before/after  E_train max (mean)   best          passed SA   lights\n");
+    for it in &d.iterations {
+        let e = it
+            .e_train_max_mean()
+            .map_or("-".into(), |(m, a)| format!("{m:.4} ({a:.4})"));
+        let lights: Vec<String> = it
+            .candidates
+            .iter()
+            .filter_map(|c| c.light.as_ref().map(|l| format!("{}={l}", c.name)))
+            .collect();
+        s.push_str(&format!(
+            "{:>9}  {:>6.0} % /{:>4.0} %  {:<19}  {:<12}  {:<10}  {}\n",
+            it.index,
+            100.0 * it.success_rate.0,
+            100.0 * it.success_rate.1,
+            e,
+            it.best.as_deref().unwrap_or("-"),
+            it.best_safe.as_deref().unwrap_or("none"),
+            if lights.is_empty() { "-".into() } else { lights.join(" ") }
+        ));
+    }
+    s.push_str(&format!(
+        "human-engineered reward: E_train {}\n",
+        d.reference_e_train
+            .map_or("not trained in this run".into(), |e| format!("{e:.4}"))
+    ));
+    s.push_str(&format!(
+        "training iterations: {} of {} at the fixed full length\n",
+        d.training_iterations, d.fixed_iterations
+    ));
+    for c in d.comparisons.iter().skip(1) {
+        s.push_str(&format!(
+            "{}: supervisor {}, training {:.0} s, {} iterations, best E_train {} (this run: {:.0} s, best E_train {})\n",
+            c.label,
+            c.supervisor,
+            c.training_elapsed_s,
+            c.training_iterations,
+            num(c.best_e_train),
+            d.training_elapsed_s,
+            num(d.best_e_train())
+        ));
+    }
+    match &d.shown {
+        Some((i, name, true)) => s.push_str(&format!(
+            "best policy: iteration {i} {name} (passed SA): best/policy.onnx\n"
+        )),
+        Some((i, name, false)) => s.push_str(&format!(
+            "no candidate passed SA; best evaluated by score: iteration {i} {name}\n"
+        )),
+        None => s.push_str("no candidate was evaluated yet\n"),
+    }
+    s
+}
