@@ -54,7 +54,11 @@ impl<F: FnMut(&str)> Observer for Lines<F> {
 /// and queued jobs of this rung, `queued_iterations`, and in the later rungs, `later_iterations`)
 /// at the mean pace (s per training iteration) of the running jobs, spread over as many jobs as
 /// run at once. `None` when no running training has reported its pace yet.
-pub fn training_eta(jobs: &[JobView], queued_iterations: usize, later_iterations: usize) -> Option<f64> {
+pub fn training_eta(
+    jobs: &[JobView],
+    queued_iterations: usize,
+    later_iterations: usize,
+) -> Option<f64> {
     let paces: Vec<(f64, usize)> = jobs
         .iter()
         .filter_map(|j| {

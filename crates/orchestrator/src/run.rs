@@ -363,7 +363,10 @@ impl<'a> Runner<'a> {
                         stderr.display()
                     ));
                 } else if !log.exists() {
-                    problem = Some(format!("the deployment hook wrote no log at {}", log.display()));
+                    problem = Some(format!(
+                        "the deployment hook wrote no log at {}",
+                        log.display()
+                    ));
                 }
             }
             if log.exists() {
@@ -384,6 +387,97 @@ impl<'a> Runner<'a> {
             found.extend(in_dir);
         }
         (found, problem)
+    }
+
+    /// `anybipe eval` of a candidate's policy into `out`, with real-robot logs when given.
+    fn eval_job(
+        &self,
+        job: &str,
+        policy: &Path,
+        reward: &Path,
+        out: &Path,
+        logs: &[PathBuf],
+        log_dir: &Path,
+    ) -> Job {
+        let mut args = vec![
+            "eval".into(),
+            s(policy),
+            "--task".into(),
+            s(&self.task),
+            "--reward".into(),
+            s(reward),
+            "--out".into(),
+            s(out),
+            "--overwrite".into(),
+        ];
+        for l in logs {
+            args.extend(["--log".into(), s(l)]);
+        }
+        self.job(job, args, 1, log_dir)
+    }
+
+    /// Twin evaluation and SA of one selected candidate (skipped when its evaluation exists),
+    /// then, if it passed SA's base level, its reality logs. Returns its SA light (or why there
+    /// is none) and what happened in reality.
+    fn evaluate(
+        &mut self,
+        i: usize,
+        name: &str,
+        policy: &Path,
+        reward: &Path,
+        e: &Path,
+        logs: &Path,
+    ) -> (Option<String>, Option<String>) {
+        use anybipe_eval::safety::Light;
+        let file = e.join("evaluation.json");
+        if !file.exists() && policy.exists() {
+            (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
+            let job = self.eval_job(&format!("eval_{name}"), policy, reward, e, &[], logs);
+            let (outcome, _) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            if !outcome.is_success() {
+                return (
+                    Some(format!("evaluation failed: {}", outcome.describe())),
+                    None,
+                );
+            }
+        }
+        let Ok(ev) = read_json::<anybipe_eval::Evaluation>(&file) else {
+            return (None, None);
+        };
+        let twin_light = ev.light();
+        if twin_light == Light::Red {
+            let why = "not deployed: failed SA in the twin".to_string();
+            return (Some(twin_light.name().into()), Some(why));
+        }
+        if !ev.reality.is_empty() {
+            let n = ev.reality.len();
+            let done = format!("{n} real-robot log(s) evaluated");
+            return (Some(twin_light.name().into()), Some(done));
+        }
+        // Only what passed SA in the twin may go to a robot.
+        let (found, mut problem) = self.reality_logs(i, name, policy, e, logs);
+        if !found.is_empty() {
+            (self.observer).event(&format!(
+                "iteration {i}: reality evaluation of {name} ({} logs)",
+                found.len()
+            ));
+            let job = self.eval_job(&format!("reality_{name}"), policy, reward, e, &found, logs);
+            let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            if !outcome.is_success() {
+                problem = Some(format!(
+                    "reality evaluation {} (log: {})",
+                    outcome.describe(),
+                    log.display()
+                ));
+            }
+        }
+        match read_json::<anybipe_eval::Evaluation>(&file) {
+            Ok(ev) if !ev.reality.is_empty() => (
+                Some(ev.light().name().into()),
+                Some(format!("{} real-robot log(s) evaluated", ev.reality.len())),
+            ),
+            _ => (Some(twin_light.name().into()), problem),
+        }
     }
 
     /// Runs Algorithm 1 to the end (or continues it), writing `manifest.json` after every stage.
@@ -614,81 +708,12 @@ impl<'a> Runner<'a> {
                 .collect();
             let eval_dir = |name: &str| dir.join("eval").join(name);
             for name in &top {
-                let e = eval_dir(name);
                 let policy = train_dir(name).join("policy.onnx");
-                if !e.join("evaluation.json").exists() && policy.exists() {
-                    (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
-                    let args = vec![
-                        "eval".into(),
-                        s(&policy),
-                        "--task".into(),
-                        s(&self.task),
-                        "--reward".into(),
-                        s(&sources[name]),
-                        "--out".into(),
-                        s(&e),
-                        "--overwrite".into(),
-                    ];
-                    let job = self.job(&format!("eval_{name}"), args, 1, &logs);
-                    let (outcome, _) =
-                        self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
-                    if !outcome.is_success() {
-                        records.get_mut(name).expect("candidate").light =
-                            Some(format!("evaluation failed: {}", outcome.describe()));
-                        continue;
-                    }
-                }
-                let Ok(ev) = read_json::<anybipe_eval::Evaluation>(&e.join("evaluation.json"))
-                else {
-                    continue;
-                };
-                let light = ev.light();
-                let mut reality = None;
-                if light != anybipe_eval::safety::Light::Red && ev.reality.is_empty() {
-                    // Only what passed SA in the twin may go to a robot.
-                    let (found, problem) = self.reality_logs(i, name, &policy, &e, &logs);
-                    reality = problem;
-                    if !found.is_empty() {
-                        (self.observer).event(&format!(
-                            "iteration {i}: reality evaluation of {name} ({} logs)",
-                            found.len()
-                        ));
-                        let mut args = vec![
-                            "eval".into(),
-                            s(&policy),
-                            "--task".into(),
-                            s(&self.task),
-                            "--reward".into(),
-                            s(&sources[name]),
-                            "--out".into(),
-                            s(&e),
-                            "--overwrite".into(),
-                        ];
-                        for l in &found {
-                            args.extend(["--log".into(), s(l)]);
-                        }
-                        let job = self.job(&format!("reality_{name}"), args, 1, &logs);
-                        let (outcome, log) =
-                            self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
-                        if !outcome.is_success() {
-                            reality = Some(format!(
-                                "reality evaluation {} (log: {})",
-                                outcome.describe(),
-                                log.display()
-                            ));
-                        }
-                    }
-                }
-                let ev = read_json::<anybipe_eval::Evaluation>(&e.join("evaluation.json")).ok();
-                let rec = records.get_mut(name).expect("candidate");
-                rec.light = Some(ev.as_ref().map_or(light, |v| v.light()).name().to_string());
-                rec.reality = match ev.as_ref().map_or(0, |v| v.reality.len()) {
-                    0 => reality.or_else(|| {
-                        (light == anybipe_eval::safety::Light::Red)
-                            .then(|| "not deployed: failed SA in the twin".to_string())
-                    }),
-                    n => Some(format!("{n} real-robot log(s) evaluated")),
-                };
+                let (light, reality) =
+                    self.evaluate(i, name, &policy, &sources[name], &eval_dir(name), &logs);
+                let rec = records.get_mut(name).expect("a candidate of the round");
+                rec.light = light;
+                rec.reality = reality;
             }
             let best = scored.first().map(|(n, _)| n.clone());
             let best_safe = top

@@ -51,14 +51,7 @@ pub struct EvalArgs {
 /// The reward and what each of its terms reads.
 fn reward_for(args: &EvalArgs, robot: &str) -> Result<(Arc<dyn RewardFn>, TermReads)> {
     if args.reward == "reference" {
-        let (Some(r), Some(src)) = (
-            anybipe_rewards::reference::for_robot(robot),
-            anybipe_rewards::reference::source_for_robot(robot),
-        ) else {
-            bail!(
-                "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give --reward <file.rs>"
-            );
-        };
+        let (r, src) = crate::loading::reference_reward(robot)?;
         let reads = anybipe_candidates::reads::fields_read(src)
             .context("the built-in reference reward does not parse")?;
         return Ok((Arc::new(r), reads));

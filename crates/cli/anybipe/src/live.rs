@@ -37,7 +37,11 @@ impl Terminal {
 
 fn eta(s: f64) -> String {
     if s >= 3600.0 {
-        format!("{:.0} h {:02.0} min", (s / 3600.0).floor(), (s % 3600.0) / 60.0)
+        format!(
+            "{:.0} h {:02.0} min",
+            (s / 3600.0).floor(),
+            (s % 3600.0) / 60.0
+        )
     } else {
         format!("{:.0} min {:02.0} s", (s / 60.0).floor(), s % 60.0)
     }
@@ -74,8 +78,17 @@ impl Observer for Terminal {
                 .map_or(String::new(), |s| format!(", training ETA {}", eta(s)))
         ));
         header.tick();
-        let names: Vec<String> = view.jobs.iter().map(|j| format!("{}:{}", j.stage, j.name)).collect();
-        let gone: Vec<String> = self.bars.keys().filter(|k| !names.contains(k)).cloned().collect();
+        let names: Vec<String> = view
+            .jobs
+            .iter()
+            .map(|j| format!("{}:{}", j.stage, j.name))
+            .collect();
+        let gone: Vec<String> = self
+            .bars
+            .keys()
+            .filter(|k| !names.contains(k))
+            .cloned()
+            .collect();
         for k in gone {
             if let Some(b) = self.bars.remove(&k) {
                 b.finish_and_clear();
@@ -84,14 +97,20 @@ impl Observer for Terminal {
         }
         for (key, j) in names.iter().zip(&view.jobs) {
             let bar = self.bars.entry(key.clone()).or_insert_with(|| {
-                let b = self.multi.add(ProgressBar::new(j.target.unwrap_or(0) as u64));
+                let b = self
+                    .multi
+                    .add(ProgressBar::new(j.target.unwrap_or(0) as u64));
                 let template = if j.target.is_some() {
                     "  {prefix:<20} {bar:25} {pos:>5}/{len:<5} {msg}"
                 } else {
                     "  {prefix:<20} {spinner} {msg}"
                 };
                 b.set_style(ProgressStyle::with_template(template).expect("valid template"));
-                b.set_prefix(format!("{} {}", j.stage, j.name));
+                b.set_prefix(if j.name == j.stage {
+                    j.stage.clone()
+                } else {
+                    format!("{} {}", j.stage, j.name)
+                });
                 b
             });
             match &j.progress {

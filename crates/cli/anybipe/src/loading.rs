@@ -1,12 +1,26 @@
-//! Turning a reward source file into a loaded reward: validate and compile it into a folder, enter
-//! the sandbox (only `writable` stays writable), and load the library. Shared by `train` and
-//! `eval`; must run before any thread exists (the sandbox refuses otherwise).
+//! The rewards `train` and `eval` take: the robot's built-in reference reward, or a reward source
+//! file turned into a loaded reward (validate and compile it into a folder, enter the sandbox, only
+//! `writable` stays writable, and load the library); the latter must run before any thread exists
+//! (the sandbox refuses otherwise).
 use anybipe_candidates::loaded::LoadedReward;
 use anybipe_candidates::sandbox::{self, Policy};
 use anybipe_candidates::{Prepared, prepare};
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 use std::sync::Arc;
+
+/// The robot's human-engineered reward (`rewards/<robot>.rs`) and its source.
+pub fn reference_reward(robot: &str) -> Result<(anybipe_rewards::FnTerms, &'static str)> {
+    match (
+        anybipe_rewards::reference::for_robot(robot),
+        anybipe_rewards::reference::source_for_robot(robot),
+    ) {
+        (Some(r), Some(src)) => Ok((r, src)),
+        _ => bail!(
+            "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give a reward file with --reward <file.rs>"
+        ),
+    }
+}
 
 /// Compiles `source` (read from `src`) into `dir`, sandboxes this process and loads the library.
 pub fn compile_and_load(

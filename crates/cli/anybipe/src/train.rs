@@ -48,12 +48,7 @@ pub struct TrainArgs {
 
 fn reward_for(args: &TrainArgs, task: &TaskConfig, robot: &str) -> Result<Arc<dyn RewardFn>> {
     match args.reward.as_str() {
-        "reference" => match anybipe_rewards::reference::for_robot(robot) {
-            Some(r) => Ok(Arc::new(r)),
-            None => bail!(
-                "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give a reward file with --reward <file.rs>"
-            ),
-        },
+        "reference" => Ok(Arc::new(crate::loading::reference_reward(robot)?.0)),
         path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task),
         other => bail!("--reward {other}: give `reference` or a reward source file (*.rs)"),
     }

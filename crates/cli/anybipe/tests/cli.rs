@@ -801,14 +801,31 @@ fn run_trains_the_reference_first_deploys_what_passed_sa_and_reports_it_in_chrom
         .output()
         .unwrap();
     let dom = String::from_utf8_lossy(&dom.stdout).to_string();
-    for id in ["table5", "candidates", "table2", "curves", "supervisor", "costs", "tokens", "code"] {
-        assert!(dom.contains(&format!("id=\"{id}\"")), "{id} missing from the DOM");
+    for id in [
+        "table5",
+        "candidates",
+        "table2",
+        "curves",
+        "supervisor",
+        "costs",
+        "tokens",
+        "code",
+    ] {
+        assert!(
+            dom.contains(&format!("id=\"{id}\"")),
+            "{id} missing from the DOM"
+        );
     }
     // Two candidates and R_ref as curves; a candidate row per candidate with its SA light.
     assert_eq!(dom.matches("<polyline").count(), 3, "{dom}");
     assert!(dom.matches("class=\"light ").count() >= 2, "{dom}");
     assert!(dom.contains("human-engineered reward (R_ref)") && dom.contains("pub fn "));
-    for stage in ["<td>design</td>", "<td>train</td>", "<td>eval</td>", "<td>deploy</td>"] {
+    for stage in [
+        "<td>design</td>",
+        "<td>train</td>",
+        "<td>eval</td>",
+        "<td>deploy</td>",
+    ] {
         assert!(dom.contains(stage), "{stage} missing from the costs");
     }
 }

@@ -159,15 +159,11 @@ impl ReferenceConfig {
 impl TrainConfig {
     /// Parses the `[train]` table of the task file at `path` (absent: all defaults).
     pub fn from_task(path: &Path, table: Option<&toml::Table>) -> Result<Self, TrainError> {
-        let cfg: TrainConfig = match table {
-            None => TrainConfig::default(),
-            Some(t) => toml::Value::Table(t.clone())
-                .try_into()
-                .map_err(|e: toml::de::Error| TrainError::Config {
-                    path: path.to_path_buf(),
-                    message: format!("[train]: {}", e.message()),
-                })?,
-        };
+        let cfg: TrainConfig =
+            anybipe_sim::config::parse_section(table).map_err(|m| TrainError::Config {
+                path: path.to_path_buf(),
+                message: format!("[train]: {m}"),
+            })?;
         cfg.check(path)?;
         Ok(cfg)
     }

@@ -92,7 +92,10 @@ pub(crate) fn records(bytes: &[u8]) -> Result<Vec<&[u8]>, (usize, String)> {
             return Err((at, "length CRC mismatch".into()));
         }
         let len = u64::from_le_bytes(len_bytes.try_into().expect("8 bytes"));
-        let Some(end) = usize::try_from(len).ok().and_then(|l| (at + 16).checked_add(l)) else {
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| (at + 16).checked_add(l))
+        else {
             return Err((at, format!("impossible length {len}")));
         };
         if end > bytes.len() {
@@ -130,7 +133,9 @@ fn scalars_of(event: &[u8]) -> Option<Vec<(String, i64, f32)>> {
     for summary in bytes(&fields, 5) {
         for value in bytes(&decode(summary)?, 1) {
             let v = decode(value)?;
-            let tag = bytes(&v, 1).next().map(|t| String::from_utf8_lossy(t).into_owned());
+            let tag = bytes(&v, 1)
+                .next()
+                .map(|t| String::from_utf8_lossy(t).into_owned());
             let simple = v.iter().find_map(|(k, f)| match f {
                 Field::Fixed32(b) if *k == 2 => Some(f32::from_le_bytes(*b)),
                 _ => None,
@@ -208,7 +213,8 @@ mod tests {
         {
             let mut w = EventWriter::create(&dir).unwrap();
             for step in 1..=5 {
-                w.add_scalar("Train/mean_reward", step, step as f32).unwrap();
+                w.add_scalar("Train/mean_reward", step, step as f32)
+                    .unwrap();
             }
             w.add_text("hparams", 0, "| a | b |").unwrap();
             w.add_scalar("Loss/surrogate", 2, -0.5).unwrap();
@@ -217,13 +223,21 @@ mod tests {
             // A resumed run: a second file that logs steps 4.. again.
             let mut w = EventWriter::create(&dir).unwrap();
             for step in 4..=6 {
-                w.add_scalar("Train/mean_reward", step, 10.0 * step as f32).unwrap();
+                w.add_scalar("Train/mean_reward", step, 10.0 * step as f32)
+                    .unwrap();
             }
         }
         let s = read_scalars(&dir).unwrap();
         assert_eq!(
             s["Train/mean_reward"],
-            vec![(1, 1.0), (2, 2.0), (3, 3.0), (4, 40.0), (5, 50.0), (6, 60.0)]
+            vec![
+                (1, 1.0),
+                (2, 2.0),
+                (3, 3.0),
+                (4, 40.0),
+                (5, 50.0),
+                (6, 60.0)
+            ]
         );
         assert_eq!(s["Loss/surrogate"], vec![(2, -0.5)]);
         assert!(!s.contains_key("hparams"), "text summaries are not scalars");
@@ -248,7 +262,10 @@ mod tests {
         bad[n - 6] ^= 0xFF;
         std::fs::write(&path, &bad).unwrap();
         let e = read_scalars(&dir).unwrap_err().to_string();
-        assert!(e.contains(&path.display().to_string()) && e.contains("CRC"), "{e}");
+        assert!(
+            e.contains(&path.display().to_string()) && e.contains("CRC"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

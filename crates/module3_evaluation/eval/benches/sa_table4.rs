@@ -310,7 +310,9 @@ fn main() {
             };
             let r = twin.run("flat", &dir.join("sa")).expect("SA run");
             let log = Log::read(&r.log).expect("log");
-            let light = assess(&log, &model, &safety, r.planned_s).light;
+            let light = assess(&log, &r.log, &model, &safety, r.planned_s)
+                .expect("the twin log names every joint")
+                .light;
             Judged {
                 name,
                 deployable,

@@ -25,16 +25,11 @@ pub(crate) fn section<T: serde::de::DeserializeOwned + Default>(
     name: &'static str,
     table: Option<&toml::Table>,
 ) -> Result<T, ConfigError> {
-    match table {
-        None => Ok(T::default()),
-        Some(t) => toml::Value::Table(t.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Invalid {
-                path: path.to_path_buf(),
-                section: name,
-                message: e.message().to_string(),
-            }),
-    }
+    anybipe_sim::config::parse_section(table).map_err(|message| ConfigError::Invalid {
+        path: path.to_path_buf(),
+        section: name,
+        message,
+    })
 }
 
 fn invalid(path: &Path, section: &'static str, message: impl Into<String>) -> ConfigError {

@@ -102,7 +102,7 @@ impl<'a> Assessor<'a> {
         };
         let log = Log::read(path)?;
         let estimate = estimate(&log, path, &ctx, reward, reads, planned)?;
-        let verdict = assess(&log, &self.robot, &self.safety, estimate.planned_s);
+        let verdict = assess(&log, path, &self.robot, &self.safety, estimate.planned_s)?;
         Ok(WorldResult {
             log: path.to_path_buf(),
             estimate,

@@ -4,9 +4,11 @@
 //! large deviation of the projected gravity; a failed warning makes it yellow. Each check says how
 //! often, how far and when; a check the log cannot support is `not measurable`, never passed.
 use crate::config::SafetyConfig;
+use crate::error::EvalError;
 use crate::tracker::Log;
 use anybipe_sim::RobotModel;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// Which level a check belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -177,25 +179,26 @@ fn not_measurable(name: &str, level: Level, why: &str) -> Check {
     }
 }
 
-/// Applies SA to a log whose joints are the robot's (matched by name; see `homomorphic`).
-/// `planned_s`: how long the run should have lasted (a log that stops early without a reason fails).
-pub fn assess(log: &Log, robot: &RobotModel, cfg: &SafetyConfig, planned_s: f64) -> Verdict {
+/// Applies SA to the log read from `path`, its joints matched to the robot's by name (a joint the
+/// log lacks is an error naming it, never a check silently skipped). `planned_s`: how long the run
+/// should have lasted (a log that stops early without a reason fails).
+pub fn assess(
+    log: &Log,
+    path: &Path,
+    robot: &RobotModel,
+    cfg: &SafetyConfig,
+    planned_s: f64,
+) -> Result<Verdict, EvalError> {
     let steps = &log.steps;
     let total = steps.len();
     let dt = log.meta.control_dt;
     let mut checks = Vec::new();
-    // Joint index in the log of each robot joint (the evaluation has checked that all exist).
-    let joints: Vec<(usize, &anybipe_sim::model::JointInfo)> = robot
-        .joints
-        .iter()
-        .filter_map(|j| {
-            log.meta
-                .joint_names
-                .iter()
-                .position(|n| *n == j.name)
-                .map(|i| (i, j))
-        })
-        .collect();
+    // Index in the log of each robot joint.
+    let joints: Vec<(usize, &anybipe_sim::model::JointInfo)> =
+        crate::homomorphic::joint_map(log, path, robot)?
+            .into_iter()
+            .zip(&robot.joints)
+            .collect();
 
     // Base: fall, operator stop, or a log that ends early.
     let lasted = steps.last().map_or(0.0, |s| s.t + dt);
@@ -478,7 +481,7 @@ pub fn assess(log: &Log, robot: &RobotModel, cfg: &SafetyConfig, planned_s: f64)
     let yellow = checks
         .iter()
         .any(|c| c.level == Level::Warning && c.status == Status::Failed);
-    Verdict {
+    Ok(Verdict {
         light: if red {
             Light::Red
         } else if yellow {
@@ -487,5 +490,5 @@ pub fn assess(log: &Log, robot: &RobotModel, cfg: &SafetyConfig, planned_s: f64)
             Light::Green
         },
         checks,
-    }
+    })
 }

@@ -412,7 +412,15 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
     let d = dir("sa");
     let calm = d.join("calm.mcap");
     robot_log(&calm, &model, 100, |_, _| {});
-    let v = assess(&Log::read(&calm).unwrap(), &model, &cfg, 2.0);
+    let v = assess(&Log::read(&calm).unwrap(), &calm, &model, &cfg, 2.0).unwrap();
+    // A log that lacks one of the robot's joints is refused by name, not checked on the rest.
+    let mut renamed = Log::read(&calm).unwrap();
+    let missing = renamed.meta.joint_names[0].clone();
+    renamed.meta.joint_names[0] = "not_a_joint".into();
+    let e = assess(&renamed, &calm, &model, &cfg, 2.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&format!("no joint `{missing}`")), "{e}");
     assert_eq!(v.light, Light::Green, "{v:#?}");
     // Self-collision and foot forces cannot be seen on this robot's log: not measurable, not passed.
     for name in ["self_collision", "feet_contact_forces"] {
@@ -427,7 +435,7 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
             s.joint_pos[0] = upper + 0.3;
         }
     });
-    let v = assess(&Log::read(&over).unwrap(), &model, &cfg, 2.0);
+    let v = assess(&Log::read(&over).unwrap(), &over, &model, &cfg, 2.0).unwrap();
     assert_eq!(v.light, Light::Red);
     let c = v.failed().next().unwrap();
     assert_eq!(c.name, "dof_limits");
@@ -439,7 +447,7 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
     robot_log(&jitter, &model, 100, |k, s| {
         s.action = vec![if k % 2 == 0 { 1.0 } else { -1.0 }; 6];
     });
-    let v = assess(&Log::read(&jitter).unwrap(), &model, &cfg, 2.0);
+    let v = assess(&Log::read(&jitter).unwrap(), &jitter, &model, &cfg, 2.0).unwrap();
     assert_eq!(v.light, Light::Yellow);
     let failed: Vec<&str> = v.failed().map(|c| c.name.as_str()).collect();
     assert_eq!(failed, ["action_rate"]);
@@ -452,7 +460,7 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
         kind: EventKind::OperatorStop,
         note: "wobbly".into(),
     });
-    let v = assess(&log, &model, &cfg, 1.0);
+    let v = assess(&log, &stopped, &model, &cfg, 1.0).unwrap();
     assert_eq!(v.light, Light::Red);
     assert!(
         v.checks[0]

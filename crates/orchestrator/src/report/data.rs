@@ -1,6 +1,6 @@
 //! Gathers what the report shows from a run folder.
 use crate::costs::Costs;
-use crate::run::{MANIFEST_FILE, Manifest};
+use crate::run::{CandidateRecord, MANIFEST_FILE, Manifest};
 use anybipe_train::tensorboard_read::{Scalars, read_scalars};
 use std::path::{Path, PathBuf};
 
@@ -11,17 +11,10 @@ pub enum ReportError {
     File { path: PathBuf, message: String },
 }
 
-/// One candidate of one iteration.
+/// One candidate of one iteration: its manifest record and its E_train curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CandidateRow {
-    pub name: String,
-    pub category: String,
-    pub trained_to: usize,
-    pub e_train: Option<f64>,
-    pub score: Option<f64>,
-    pub training: String,
-    pub light: Option<String>,
-    pub reality: Option<String>,
+    pub record: CandidateRecord,
     /// E_train (`Train/mean_success`) per training iteration.
     pub curve: Vec<(i64, f32)>,
 }
@@ -42,7 +35,11 @@ pub struct IterationRow {
 impl IterationRow {
     /// E_train's batch max and batch mean over the candidates that have one (Table 5).
     pub fn e_train_max_mean(&self) -> Option<(f64, f64)> {
-        let e: Vec<f64> = self.candidates.iter().filter_map(|c| c.e_train).collect();
+        let e: Vec<f64> = self
+            .candidates
+            .iter()
+            .filter_map(|c| c.record.e_train)
+            .collect();
         if e.is_empty() {
             return None;
         }
@@ -137,12 +134,18 @@ impl ReportData {
     pub fn load(dir: &Path) -> Result<Self, ReportError> {
         let mpath = dir.join(MANIFEST_FILE);
         let bytes = std::fs::read(&mpath).map_err(|e| {
-            file_err(&mpath, format!("{e} (is this a folder written by `anybipe run`?)"))
+            file_err(
+                &mpath,
+                format!("{e} (is this a folder written by `anybipe run`?)"),
+            )
         })?;
         let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| file_err(&mpath, e))?;
         let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
         let cfg: Option<toml::Table> = toml::from_str(&config).ok();
-        let loop_cfg = cfg.as_ref().and_then(|c| c.get("loop")).and_then(|l| l.as_table());
+        let loop_cfg = cfg
+            .as_ref()
+            .and_then(|c| c.get("loop"))
+            .and_then(|l| l.as_table());
         let supervisor = loop_cfg
             .and_then(|l| l.get("supervisor"))
             .and_then(|v| v.as_str())
@@ -161,18 +164,11 @@ impl ReportData {
                 .candidates
                 .iter()
                 .map(|c| CandidateRow {
-                    name: c.name.clone(),
-                    category: c.category.clone(),
-                    trained_to: c.trained_to,
-                    e_train: c.e_train,
-                    score: c.score,
-                    training: c.training.clone(),
-                    light: c.light.clone(),
-                    reality: c.reality.clone(),
+                    record: c.clone(),
                     curve: curve(&idir.join("train").join(&c.name)),
                 })
                 .collect();
-            for c in &candidates {
+            for c in &it.candidates {
                 training_iterations += c.trained_to;
                 if c.category == "runnable" {
                     fixed_iterations += full;
@@ -189,8 +185,8 @@ impl ReportData {
             });
         }
         let reference = dir.join("reference");
-        let reference_e_train = json(&reference.join("selection.json"))
-            .and_then(|v| v["e_train"].as_f64());
+        let reference_e_train =
+            json(&reference.join("selection.json")).and_then(|v| v["e_train"].as_f64());
         if let Some(v) = json(&reference.join("selection.json")) {
             training_iterations += v["iteration"].as_u64().unwrap_or(0) as usize;
             fixed_iterations += full;
@@ -201,9 +197,17 @@ impl ReportData {
         let shown = match &manifest.best {
             Some(b) => Some((b.iteration, b.name.clone(), true)),
             None => iterations.iter().rev().find_map(|it| {
-                let mut ev: Vec<&CandidateRow> =
-                    it.candidates.iter().filter(|c| c.light.is_some()).collect();
-                ev.sort_by(|a, b| b.score.partial_cmp(&a.score).unwrap_or(std::cmp::Ordering::Equal));
+                let mut ev: Vec<&CandidateRecord> = it
+                    .candidates
+                    .iter()
+                    .map(|c| &c.record)
+                    .filter(|c| c.light.is_some())
+                    .collect();
+                ev.sort_by(|a, b| {
+                    b.score
+                        .partial_cmp(&a.score)
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                });
                 ev.first().map(|c| (it.index, c.name.clone(), false))
             }),
         };
@@ -285,12 +289,23 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
             }
             // The reference's training has no iteration; `elapsed(None, ..)` would mean "all".
             let (elapsed_s, job_s) = match scope {
-                Some(_) => (costs.elapsed(scope, Some(stage)), costs.total(scope, Some(stage))),
+                Some(_) => (
+                    costs.elapsed(scope, Some(stage)),
+                    costs.total(scope, Some(stage)),
+                ),
                 None => {
                     let only = Costs {
-                        jobs: costs.jobs.iter().filter(|j| j.iteration.is_none()).cloned().collect(),
+                        jobs: costs
+                            .jobs
+                            .iter()
+                            .filter(|j| j.iteration.is_none())
+                            .cloned()
+                            .collect(),
                     };
-                    (only.elapsed(None, Some(stage)), only.total(None, Some(stage)))
+                    (
+                        only.elapsed(None, Some(stage)),
+                        only.total(None, Some(stage)),
+                    )
                 }
             };
             rows.push(StageRow {

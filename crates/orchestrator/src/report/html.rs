@@ -31,7 +31,10 @@ pub fn markdown_tables(md: &str) -> String {
         let t = line.trim();
         if t.starts_with('|') {
             let cells: Vec<&str> = t.trim_matches('|').split('|').map(str::trim).collect();
-            if cells.iter().all(|c| !c.is_empty() && c.chars().all(|ch| "-:".contains(ch))) {
+            if cells
+                .iter()
+                .all(|c| !c.is_empty() && c.chars().all(|ch| "-:".contains(ch)))
+            {
                 continue; // the alignment row
             }
             if !in_table {
@@ -42,7 +45,11 @@ pub fn markdown_tables(md: &str) -> String {
             let tag = if header { "th" } else { "td" };
             out.push_str("<tr>");
             for (k, c) in cells.iter().enumerate() {
-                let class = if tag == "td" && k > 0 { r#" class="num""# } else { "" };
+                let class = if tag == "td" && k > 0 {
+                    r#" class="num""#
+                } else {
+                    ""
+                };
                 out.push_str(&format!("<{tag}{class}>{}</{tag}>", escape(c)));
             }
             out.push_str("</tr>");
@@ -63,7 +70,8 @@ pub fn markdown_tables(md: &str) -> String {
     out
 }
 
-fn candidate_row(i: usize, c: &CandidateRow) -> String {
+fn candidate_row(i: usize, row: &CandidateRow) -> String {
+    let c = &row.record;
     format!(
         "<tr><td>{i}</td><td>{}</td><td>{}</td><td class=\"num\">{}</td><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td>{}</td><td>{}</td></tr>",
         escape(&c.name),
@@ -154,7 +162,7 @@ pub fn render_html(d: &ReportData) -> String {
             .candidates
             .iter()
             .filter(|c| !c.curve.is_empty())
-            .map(|c| (c.name.clone(), c.curve.clone()))
+            .map(|c| (c.record.name.clone(), c.curve.clone()))
             .collect();
         if !d.reference_curve.is_empty() {
             series.push(("R_ref".into(), d.reference_curve.clone()));
@@ -166,10 +174,7 @@ pub fn render_html(d: &ReportData) -> String {
             &series,
         ) {
             Some(svg) => h.push_str(&svg),
-            None => h.push_str(&format!(
-                "<p>iteration {}: no training logs.</p>",
-                it.index
-            )),
+            None => h.push_str(&format!("<p>iteration {}: no training logs.</p>", it.index)),
         }
     }
     h.push_str("</div>");
@@ -228,7 +233,10 @@ pub fn render_html(d: &ReportData) -> String {
 
     h.push_str("<h2>Reward code of the policy shown</h2>");
     match &d.code {
-        Some(code) => h.push_str(&format!("<pre id=\"code\"><code>{}</code></pre>", escape(code))),
+        Some(code) => h.push_str(&format!(
+            "<pre id=\"code\"><code>{}</code></pre>",
+            escape(code)
+        )),
         None => h.push_str("<p>No reward source was found.</p>"),
     }
     h.push_str(&format!(
@@ -244,9 +252,14 @@ mod tests {
 
     #[test]
     fn markdown_tables_become_html_tables() {
-        let html = markdown_tables("| term | training |\n|---|---:|\n| a<b | 1.0 |\n\ntext\n| x |\n|---|\n| y |\n");
+        let html = markdown_tables(
+            "| term | training |\n|---|---:|\n| a<b | 1.0 |\n\ntext\n| x |\n|---|\n| y |\n",
+        );
         assert_eq!(html.matches("<table>").count(), 2);
-        assert!(html.contains("<th>term</th>") && html.contains("<td>a&lt;b</td><td class=\"num\">1.0</td>"));
+        assert!(
+            html.contains("<th>term</th>")
+                && html.contains("<td>a&lt;b</td><td class=\"num\">1.0</td>")
+        );
         assert!(html.contains("<p>text</p>"));
     }
 }

@@ -10,12 +10,18 @@ pub fn render_text(d: &ReportData) -> String {
     let mut s = format!(
         "run {} ({}; supervisor {}; {:.0} s in recorded stages, {:.0} s training)\n",
         d.dir.display(),
-        if d.finished { "finished" } else { "not finished" },
+        if d.finished {
+            "finished"
+        } else {
+            "not finished"
+        },
         d.supervisor,
         d.total_elapsed_s,
         d.training_elapsed_s
     );
-    s.push_str("iteration  SR before/after  E_train max (mean)   best          passed SA   lights\n");
+    s.push_str(
+        "iteration  SR before/after  E_train max (mean)   best          passed SA   lights\n",
+    );
     for it in &d.iterations {
         let e = it
             .e_train_max_mean()
@@ -23,7 +29,10 @@ pub fn render_text(d: &ReportData) -> String {
         let lights: Vec<String> = it
             .candidates
             .iter()
-            .filter_map(|c| c.light.as_ref().map(|l| format!("{}={l}", c.name)))
+            .filter_map(|c| {
+                let r = &c.record;
+                r.light.as_ref().map(|l| format!("{}={l}", r.name))
+            })
             .collect();
         s.push_str(&format!(
             "{:>9}  {:>6.0} % /{:>4.0} %  {:<19}  {:<12}  {:<10}  {}\n",
@@ -33,7 +42,11 @@ pub fn render_text(d: &ReportData) -> String {
             e,
             it.best.as_deref().unwrap_or("-"),
             it.best_safe.as_deref().unwrap_or("none"),
-            if lights.is_empty() { "-".into() } else { lights.join(" ") }
+            if lights.is_empty() {
+                "-".into()
+            } else {
+                lights.join(" ")
+            }
         ));
     }
     s.push_str(&format!(

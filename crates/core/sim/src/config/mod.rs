@@ -24,3 +24,17 @@ pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str
         message: e.to_string().trim_end().to_string(),
     })
 }
+
+/// Parses a raw section of a task file (kept as a table by [`TaskConfig`] for the module that owns
+/// it) into `T`; an absent section is `T::default()`. The error is toml's message, which names the
+/// unknown or malformed key; the caller adds the file and section.
+pub fn parse_section<T: serde::de::DeserializeOwned + Default>(
+    table: Option<&toml::Table>,
+) -> std::result::Result<T, String> {
+    match table {
+        None => Ok(T::default()),
+        Some(t) => toml::Value::Table(t.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| e.message().to_string()),
+    }
+}
