@@ -48,6 +48,10 @@ pub struct LoopConfig {
     pub keep: f64,
     /// Train the robot's reference reward first and use its policy as pi_ref.
     pub reference_first: bool,
+    /// A reference policy of the user's as the first pi_ref (`anybipe train --reference` syntax:
+    /// `onnx:<file>`, `checkpoint:<file>`, `sine`, `pd`; files relative to the task file); with
+    /// `reference_first` it is the teacher of R_ref's training. Empty: none.
+    pub reference: String,
     /// Seed of the offline designer.
     pub seed: u64,
     /// Reality: a folder of real-robot logs, `<folder>/iter_<i>/<candidate>/*.mcap` (relative to
@@ -92,6 +96,7 @@ impl Preset {
                 rungs: 2,
                 keep: 0.5,
                 reference_first: true,
+                reference: String::new(),
                 seed: 1,
                 reality_logs: String::new(),
                 deploy_hook: String::new(),
@@ -109,6 +114,7 @@ impl Preset {
                 rungs: 1,
                 keep: 1.0,
                 reference_first: true,
+                reference: String::new(),
                 seed: 1,
                 reality_logs: String::new(),
                 deploy_hook: String::new(),
@@ -152,9 +158,29 @@ impl LoopConfig {
         if !(cfg.c_bs > 0.0 && cfg.c_bs <= 1.0) || !(cfg.keep > 0.0 && cfg.keep <= 1.0) {
             return Err(err("`c_bs` and `keep` must be in (0, 1]".into()));
         }
+        let base = path.parent().unwrap_or(Path::new("."));
         if !cfg.reality_logs.is_empty() && Path::new(&cfg.reality_logs).is_relative() {
-            let base = path.parent().unwrap_or(Path::new("."));
             cfg.reality_logs = base.join(&cfg.reality_logs).display().to_string();
+        }
+        match cfg.reference.split_once(':') {
+            _ if cfg.reference.is_empty() => {}
+            None if matches!(cfg.reference.as_str(), "sine" | "pd" | "controller") => {}
+            Some((kind @ ("onnx" | "checkpoint"), file)) if !file.is_empty() => {
+                let file = base.join(file);
+                if !file.is_file() {
+                    return Err(err(format!(
+                        "`reference`: {kind} file {} does not exist",
+                        file.display()
+                    )));
+                }
+                cfg.reference = format!("{kind}:{}", file.display());
+            }
+            _ => {
+                return Err(err(format!(
+                    "`reference = \"{}\"`: expected onnx:<file>, checkpoint:<file>, sine or pd",
+                    cfg.reference
+                )));
+            }
         }
         Ok(cfg)
     }
@@ -194,5 +220,25 @@ mod tests {
         let t: toml::Table = toml::from_str("reality_logs = \"logs\"").unwrap();
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
         assert_eq!(c.reality_logs, "tasks/logs", "relative to the task file");
+        for (spec, wanted) in [
+            ("sine", Ok("sine".to_string())),
+            (
+                "onnx:nowhere.onnx",
+                Err("onnx file tasks/nowhere.onnx does not exist"),
+            ),
+            (
+                "pid",
+                Err("expected onnx:<file>, checkpoint:<file>, sine or pd"),
+            ),
+        ] {
+            let t: toml::Table = toml::from_str(&format!("reference = \"{spec}\"")).unwrap();
+            let got = LoopConfig::resolve(Preset::Quick, path, Some(&t))
+                .map(|c| c.reference)
+                .map_err(|e| e.to_string());
+            match wanted {
+                Ok(w) => assert_eq!(got.unwrap(), w),
+                Err(w) => assert!(got.as_ref().unwrap_err().contains(w), "{got:?}"),
+            }
+        }
     }
 }

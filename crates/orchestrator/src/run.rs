@@ -191,13 +191,13 @@ impl<'a> Runner<'a> {
     }
 
     /// `anybipe train` of `reward` (`reference` or a file) into `out` up to `target`, continuing
-    /// a checkpoint that is there, pulled by `pi_ref` when there is one.
+    /// a checkpoint that is there, pulled by `pi_ref` (a `--reference` spec) when there is one.
     fn train_args(
         &self,
         reward: &str,
         out: &Path,
         target: usize,
-        pi_ref: Option<&Path>,
+        pi_ref: Option<&str>,
         threads: usize,
     ) -> Vec<String> {
         let mut args: Vec<String> = vec![
@@ -220,7 +220,7 @@ impl<'a> Runner<'a> {
             args.push("--resume".into());
         }
         if let Some(p) = pi_ref {
-            args.extend(["--reference".into(), format!("onnx:{}", s(p))]);
+            args.extend(["--reference".into(), p.to_string()]);
         }
         args
     }
@@ -486,18 +486,22 @@ impl<'a> Runner<'a> {
         let manifest_path = self.out.join(MANIFEST_FILE);
         self.costs = Costs::load(&self.out);
         let mut manifest = Manifest::default();
-        let mut pi_ref: Option<PathBuf> = None;
+        // The teacher as an `anybipe train --reference` spec: the user's `[loop] reference` until
+        // a policy of this run replaces it.
+        let mut pi_ref: Option<String> =
+            (!self.cfg.reference.is_empty()).then(|| self.cfg.reference.clone());
         // (design dir, best name, its training dir, its evaluation dir) of the last iteration.
         let mut previous: Option<(PathBuf, String, PathBuf, PathBuf)> = None;
         if self.cfg.reference_first {
-            // R_ref first: the robot's human-engineered reward, whose policy is the first pi_ref.
+            // R_ref first: the robot's human-engineered reward (pulled by the user's reference, if
+            // any), whose policy is the first pi_ref of the loop.
             let dir = self.out.join("reference");
             let target = self.cfg.train_iterations;
             if trained_to(&dir) < target {
                 (self.observer).event(&format!("reference reward: training to iteration {target}"));
                 // Its job's thread share, like a candidate's: one thread keeps it reproducible.
                 let threads = self.cfg.threads_per_job.max(1);
-                let args = self.train_args("reference", &dir, target, None, threads);
+                let args = self.train_args("reference", &dir, target, pi_ref.as_deref(), threads);
                 let what = Watched {
                     dir: Some(dir.clone()),
                     from: trained_to(&dir),
@@ -515,7 +519,7 @@ impl<'a> Runner<'a> {
                     });
                 }
             }
-            pi_ref = Some(dir.join("policy.onnx"));
+            pi_ref = Some(format!("onnx:{}", s(&dir.join("policy.onnx"))));
         }
         for i in 0..self.cfg.iterations {
             let dir = self.out.join(format!("iter_{i}"));
@@ -722,7 +726,7 @@ impl<'a> Runner<'a> {
                 .cloned();
             if let Some(b) = &best_safe {
                 let policy = train_dir(b).join("policy.onnx");
-                pi_ref = Some(policy.clone());
+                pi_ref = Some(format!("onnx:{}", s(&policy)));
                 manifest.best = Some(Best {
                     iteration: i,
                     name: b.clone(),

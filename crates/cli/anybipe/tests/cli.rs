@@ -720,7 +720,7 @@ fn chromium() -> String {
 }
 
 #[test]
-fn run_trains_the_reference_first_deploys_what_passed_sa_and_reports_it_in_chromium() {
+fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports_it_in_chromium() {
     let dir = tmp("cli_run_reference");
     std::fs::create_dir_all(&dir).unwrap();
     let task = Path::new(&dir).join("task.toml");
@@ -737,7 +737,7 @@ fn run_trains_the_reference_first_deploys_what_passed_sa_and_reports_it_in_chrom
             ),
         )
         + &format!(
-            "\n[loop]\nreference_first = true\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
+            "\n[loop]\nreference_first = true\nreference = \"pd\"\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
         );
     std::fs::write(&task, toml).unwrap();
     let out = format!("{dir}/run");
@@ -749,6 +749,13 @@ fn run_trains_the_reference_first_deploys_what_passed_sa_and_reports_it_in_chrom
         "{t}"
     );
     assert!(Path::new(&out).join("reference/policy.onnx").is_file());
+    // The user's reference pulls R_ref's training; R_ref's policy then pulls the candidates'.
+    let log =
+        std::fs::read_to_string(Path::new(&out).join("logs/train_reference/stdout.log")).unwrap();
+    assert!(
+        log.contains("reference: PD stand-and-balance controller"),
+        "{log}"
+    );
     let log =
         std::fs::read_to_string(Path::new(&out).join("iter_0/logs/train_offline00/stdout.log"))
             .unwrap();
