@@ -51,15 +51,18 @@ pub struct LoopConfig {
     /// A reference policy of the user's as the first pi_ref (`anybipe train --reference` syntax:
     /// `onnx:<file>`, `checkpoint:<file>`, `sine`, `pd`; files relative to the task file); with
     /// `reference_first` it is the teacher of R_ref's training. Empty: none.
+    #[serde(default)]
     pub reference: String,
     /// Seed of the offline designer.
     pub seed: u64,
     /// Reality: a folder of real-robot logs, `<folder>/iter_<i>/<candidate>/*.mcap` (relative to
     /// the task file), evaluated with the twin for candidates that passed SA; empty: none.
+    #[serde(default)]
     pub reality_logs: String,
     /// Reality: a shell command that deploys a candidate that passed SA in the twin and writes
     /// the state-tracker log of the deployment to `$ANYBIPE_LOG` (it is given `$ANYBIPE_POLICY`,
     /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`); empty: none.
+    #[serde(default)]
     pub deploy_hook: String,
 }
 

@@ -321,8 +321,8 @@ impl<'a> Runner<'a> {
     }
 
     /// The real-robot logs of a candidate that passed SA in the twin: the deployment hook's log
-    /// (the hook runs once; its log is kept) and the logs in `<reality_logs>/iter_<i>/<name>/`.
-    /// `Err` says why there are none when a hook was configured and failed.
+    /// (the hook runs once; its log is kept) and the logs in `<reality_logs>/iter_<i>/<name>/`,
+    /// with why the hook gave none when it was configured and failed.
     fn reality_logs(
         &mut self,
         i: usize,

@@ -173,13 +173,22 @@ pub fn run(args: RunArgs) -> Result<()> {
             "no candidate passed SA's base level; nothing is deployable (see each iteration's eval/)"
         ),
     }
-    let (page, _) = crate::report::write(&out, None, &[])?;
+    // The run's work is done and saved; a report that cannot be written is a warning only.
+    let report = match crate::report::write(&out, None, &[]) {
+        Ok((page, _)) => format!(
+            "report: {} (terminal summary: anybipe report {})",
+            page.display(),
+            out.display()
+        ),
+        Err(e) => format!(
+            "warning: no report ({e:#}); try anybipe report {}",
+            out.display()
+        ),
+    };
     println!(
-        "done in {:.0} s; manifest: {}; report: {} (terminal summary: anybipe report {})",
+        "done in {:.0} s; manifest: {}; {report}",
         t0.elapsed().as_secs_f64(),
         out.join(MANIFEST_FILE).display(),
-        page.display(),
-        out.display()
     );
     Ok(())
 }

@@ -92,6 +92,17 @@ fn bad_input_fails_with_a_message_that_names_it() {
         "{}",
         text(&o)
     );
+    // A folder that is not a run: the report names the manifest it looked for.
+    let not_a_run = tmp("not_a_run");
+    std::fs::create_dir_all(&not_a_run).unwrap();
+    let o = anybipe(&["report", &not_a_run]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains(&format!("{not_a_run}/manifest.json"))
+            && text(&o).contains("written by `anybipe run`"),
+        "{}",
+        text(&o)
+    );
 }
 
 fn tmp(name: &str) -> String {
