@@ -492,6 +492,8 @@ impl<'a> Runner<'a> {
             (!self.cfg.reference.is_empty()).then(|| self.cfg.reference.clone());
         // (design dir, best name, its training dir, its evaluation dir) of the last iteration.
         let mut previous: Option<(PathBuf, String, PathBuf, PathBuf)> = None;
+        // Its training failures (`training_failures.json`), fed back with them.
+        let mut failures_file: Option<PathBuf> = None;
         if self.cfg.reference_first {
             // R_ref first: the robot's human-engineered reward (pulled by the user's reference, if
             // any), whose policy is the first pi_ref of the loop.
@@ -554,6 +556,9 @@ impl<'a> Runner<'a> {
                     ]);
                     if eval.join("feedback.md").exists() {
                         args.extend(["--evaluation".into(), s(eval)]);
+                    }
+                    if let Some(f) = &failures_file {
+                        args.extend(["--training-failures".into(), s(f)]);
                     }
                 }
                 let threads = self.cfg.threads_per_job.max(1);
@@ -699,6 +704,19 @@ impl<'a> Runner<'a> {
                     }
                 }
             }
+            // Trainings that crashed, timed out, diverged or never scored go back to the LLM.
+            let failed: Vec<serde_json::Value> = records
+                .values()
+                .filter(|r| {
+                    ["failed", "diverged", "no score"]
+                        .iter()
+                        .any(|p| r.training.starts_with(p))
+                })
+                .map(|r| serde_json::json!({ "name": r.name, "cause": r.training }))
+                .collect();
+            let file = dir.join("training_failures.json");
+            write_json(&file, &failed)?;
+            failures_file = (!failed.is_empty()).then_some(file);
             // Selection: the top ceil(c_bs * K) by score go to the twin and SA.
             let mut scored: Vec<(String, f64)> = records
                 .values()

@@ -59,6 +59,11 @@ pub struct DesignArgs {
     /// per-term gaps, unmeasurable terms, failed safety checks) goes into the feedback prompt.
     #[arg(long, requires = "previous")]
     evaluation: Option<PathBuf>,
+    /// The previous iteration's training failures (`anybipe run` writes `training_failures.json`:
+    /// `[{"name", "cause"}]` for trainings that crashed, timed out or diverged); they go into the
+    /// feedback prompt with the candidates that failed before training.
+    #[arg(long, requires = "previous")]
+    training_failures: Option<PathBuf>,
     /// Seed of the offline designer.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -102,6 +107,7 @@ fn feedback_context(
     trained: &Path,
     best: &str,
     evaluation: Option<&Path>,
+    training_failures: Option<&Path>,
 ) -> Result<FeedbackContext> {
     let round: RoundReport = read_json(&previous.join("round.json"))?;
     let best_report = round
@@ -118,7 +124,10 @@ fn feedback_context(
         .with_context(|| format!("reading the source of --best {best}"))?;
     let reflection: Reflection = read_json(&trained.join(anybipe_train::trainer::REFLECTION_FILE))?;
     let selection: serde_json::Value = read_json(&trained.join("selection.json"))?;
-    let failures = round
+    let code_of = |dir: &Path| {
+        std::fs::read_to_string(dir.join("source.rs")).unwrap_or_else(|_| "(no code)".into())
+    };
+    let mut failures: Vec<FailedCandidate> = round
         .candidates
         .iter()
         .filter(|c| !c.category.is_runnable())
@@ -126,10 +135,31 @@ fn feedback_context(
             name: c.name.clone(),
             category: c.category.label().to_string(),
             feedback: c.feedback.clone(),
-            code: std::fs::read_to_string(c.dir.join("source.rs"))
-                .unwrap_or_else(|_| "(no code)".into()),
+            code: code_of(&c.dir),
         })
         .collect();
+    if let Some(file) = training_failures {
+        let list: Vec<serde_json::Value> = read_json(file)?;
+        for f in list {
+            let name = f["name"].as_str().unwrap_or_default().to_string();
+            let Some(c) = round.candidates.iter().find(|c| c.name == name) else {
+                bail!(
+                    "--training-failures {}: no candidate `{name}` in {}",
+                    file.display(),
+                    previous.join("round.json").display()
+                );
+            };
+            failures.push(FailedCandidate {
+                name,
+                category: "training".into(),
+                feedback: format!(
+                    "It compiled and passed the smoke check, but its training ended early: {}",
+                    f["cause"].as_str().unwrap_or("no cause recorded")
+                ),
+                code: code_of(&c.dir),
+            });
+        }
+    }
     Ok(FeedbackContext {
         best_code,
         best_score: selection["score"].as_f64().unwrap_or(0.0),
@@ -208,7 +238,13 @@ pub fn run(args: DesignArgs) -> Result<()> {
     std::fs::write(prompt_dir.join("system.md"), &system)?;
     std::fs::write(prompt_dir.join("task.md"), &task_text)?;
     let feedback = match (&args.previous, &args.trained, &args.best) {
-        (Some(p), Some(t), Some(b)) => Some(feedback_context(p, t, b, args.evaluation.as_deref())?),
+        (Some(p), Some(t), Some(b)) => Some(feedback_context(
+            p,
+            t,
+            b,
+            args.evaluation.as_deref(),
+            args.training_failures.as_deref(),
+        )?),
         _ => None,
     };
     let last = match &feedback {

@@ -474,6 +474,13 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let second = tmp("cli_design_iter2");
+    // The loop's record of a training that crashed goes back with the candidate's code.
+    let failures = Path::new(&first).join("training_failures.json");
+    std::fs::write(
+        &failures,
+        r#"[{"name": "offline01", "cause": "failed: killed by signal 9 (killed, e.g. out of memory)"}]"#,
+    )
+    .unwrap();
     let o = anybipe(&[
         "design",
         "--previous",
@@ -484,6 +491,8 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
         "offline00",
         "--evaluation",
         eval.as_str(),
+        "--training-failures",
+        failures.to_str().unwrap(),
         "--k",
         "2",
         "--out",
@@ -508,6 +517,11 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
         feedback.contains(
             "Homomorphic evaluation: the policy ran in one world outside training (twin:flat)"
         ) && feedback.contains("Safety check SA"),
+        "{feedback}"
+    );
+    assert!(
+        feedback.contains("### offline01 (training)")
+            && feedback.contains("its training ended early: failed: killed by signal 9"),
         "{feedback}"
     );
     let o = anybipe(&[
@@ -799,6 +813,12 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
         }
     }
     assert!(passed > 0, "no candidate stood 0.2 s in the twin: {m}");
+    // Nothing crashed: the record the next design round would get is empty.
+    let failures: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(Path::new(&out).join("iter_0/training_failures.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(failures, serde_json::json!([]));
     // The report: the terminal summary, and the page as Chromium builds it.
     let o = anybipe(&["report", out.as_str()]);
     let t = text(&o);
