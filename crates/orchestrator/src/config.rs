@@ -46,6 +46,10 @@ pub struct LoopConfig {
     pub supervisor: SupervisorKind,
     pub rungs: usize,
     pub keep: f64,
+    /// Round the survivors of a rung up to fill the last wave of jobs that run at once (a
+    /// candidate that would leave a slot idle continues: no wall time, more CPU time).
+    #[serde(default)]
+    pub fill_waves: bool,
     /// Train the robot's reference reward first and use its policy as pi_ref.
     pub reference_first: bool,
     /// A reference policy of the user's as the first pi_ref (`anybipe train --reference` syntax:
@@ -98,6 +102,7 @@ impl Preset {
                 supervisor: SupervisorKind::Halving,
                 rungs: 2,
                 keep: 0.5,
+                fill_waves: false,
                 reference_first: true,
                 reference: String::new(),
                 seed: 1,
@@ -116,6 +121,7 @@ impl Preset {
                 supervisor: SupervisorKind::Fixed,
                 rungs: 1,
                 keep: 1.0,
+                fill_waves: false,
                 reference_first: true,
                 reference: String::new(),
                 seed: 1,

@@ -610,19 +610,22 @@ impl<'a> Runner<'a> {
                 SupervisorKind::Halving => Supervision::Halving {
                     rungs: self.cfg.rungs,
                     keep: self.cfg.keep,
+                    // Trainings that run at once, when the survivors are to fill their waves.
+                    wave: if self.cfg.fill_waves {
+                        self.scheduler.capacity() / self.cfg.threads_per_job.max(1)
+                    } else {
+                        1
+                    },
                 },
             };
             let rungs = supervisor::rungs(&supervision, self.cfg.train_iterations);
             let mut alive: Vec<String> = sources.keys().cloned().collect();
             for (r, &target) in rungs.iter().enumerate() {
-                // Survivors of the later rungs (ceil(keep * n) each) still train their increments.
+                // Survivors of the later rungs still train their increments.
                 let mut n = alive.len();
                 self.later_training = 0;
                 for w in rungs[r..].windows(2) {
-                    n = match supervision {
-                        Supervision::Halving { keep, .. } => ((n as f64) * keep).ceil() as usize,
-                        Supervision::Fixed => n,
-                    };
+                    n = supervisor::survivors(&supervision, n);
                     self.later_training += n * (w[1] - w[0]);
                 }
                 (self.observer).event(&format!(

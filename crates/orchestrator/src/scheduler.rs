@@ -109,6 +109,8 @@ pub trait Scheduler {
     fn wait(&mut self, timeout: Duration) -> Wait;
     /// The jobs running now: name and how long each has run.
     fn running(&self) -> Vec<(String, Duration)>;
+    /// CPU threads it shares out among jobs.
+    fn capacity(&self) -> usize;
     /// Waits for the next job to end; `None` when nothing is queued or running.
     fn next_done(&mut self) -> Option<Done> {
         loop {
@@ -244,6 +246,10 @@ impl Scheduler for LocalProcesses {
         self.queue.push_back((id, job));
         self.start_ready();
         id
+    }
+
+    fn capacity(&self) -> usize {
+        self.cpu_threads
     }
 
     fn running(&self) -> Vec<(String, Duration)> {

@@ -10,8 +10,14 @@ use std::collections::BTreeMap;
 pub enum Supervision {
     /// Everyone trains `iterations`.
     Fixed,
-    /// Successive halving over `rungs` rungs, keeping `keep` (0..1] of the candidates at each.
-    Halving { rungs: usize, keep: f64 },
+    /// Successive halving over `rungs` rungs, keeping `keep` (0..1] of the candidates at each;
+    /// with `wave` > 1 (the jobs that run at once), the survivors are rounded up to fill their
+    /// last wave: a candidate that would leave a slot idle continues at no cost in wall time.
+    Halving {
+        rungs: usize,
+        keep: f64,
+        wave: usize,
+    },
 }
 
 /// Thresholds of the early stops.
@@ -72,6 +78,18 @@ pub fn rungs(s: &Supervision, total: usize) -> Vec<usize> {
     }
 }
 
+/// How many of `n` candidates (none diverged) continue past a rung that is not the last.
+pub fn survivors(s: &Supervision, n: usize) -> usize {
+    match s {
+        Supervision::Fixed => n,
+        Supervision::Halving { keep, wave, .. } => {
+            let k = ((keep.clamp(0.0, 1.0) * n as f64).ceil() as usize).max(1);
+            let w = (*wave).max(1);
+            (k.div_ceil(w) * w).min(n)
+        }
+    }
+}
+
 /// Why a run counts as diverged, if it does.
 pub fn diverged(p: &Progress, d: &Divergence) -> Option<String> {
     if p.non_finite || !p.noise_std.is_finite() || p.e_train.is_some_and(|e| !e.is_finite()) {
@@ -119,12 +137,7 @@ pub fn decide(
         }
         return out;
     }
-    let keep = match s {
-        Supervision::Fixed => alive.len(),
-        Supervision::Halving { keep, .. } => {
-            ((keep.clamp(0.0, 1.0) * alive.len() as f64).ceil() as usize).max(1)
-        }
-    };
+    let keep = survivors(s, alive.len());
     // Best first; equal scores keep name order (the sort is stable over the name-ordered map).
     alive.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
     for (k, (name, score)) in alive.into_iter().enumerate() {
@@ -160,6 +173,7 @@ mod tests {
         let h = Supervision::Halving {
             rungs: 3,
             keep: 0.5,
+            wave: 1,
         };
         assert_eq!(rungs(&h, 1000), [250, 500, 1000]);
         assert_eq!(rungs(&h, 3), [1, 2, 3]);
@@ -172,6 +186,7 @@ mod tests {
         let h = Supervision::Halving {
             rungs: 3,
             keep: 0.5,
+            wave: 1,
         };
         let r = rungs(&h, 800);
         let mut prog: BTreeMap<String, Progress> =
@@ -206,6 +221,23 @@ mod tests {
         );
         assert!(matches!(&d["s"], Decision::Stopped(w) if w.contains("stuck")));
         assert!(matches!(&d["n"], Decision::Stopped(w) if w.contains("non-finite")));
+    }
+
+    #[test]
+    fn survivors_fill_the_last_wave_when_asked() {
+        let h = |keep, wave| Supervision::Halving {
+            rungs: 2,
+            keep,
+            wave,
+        };
+        assert_eq!(survivors(&h(0.5, 1), 4), 2);
+        assert_eq!(survivors(&h(0.75, 1), 4), 3);
+        // Two jobs at once: 3 survivors would take two waves anyway, so the fourth goes on too.
+        assert_eq!(survivors(&h(0.75, 2), 4), 4);
+        assert_eq!(survivors(&h(0.5, 2), 4), 2);
+        assert_eq!(survivors(&h(0.25, 2), 5), 2);
+        assert_eq!(survivors(&h(0.5, 4), 3), 3, "never more than there are");
+        assert_eq!(survivors(&Supervision::Fixed, 7), 7);
     }
 
     #[test]
