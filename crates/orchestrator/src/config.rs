@@ -109,24 +109,18 @@ impl Preset {
                 reality_logs: String::new(),
                 deploy_hook: String::new(),
             },
+            // The paper's settings; the rest (temperature 0.4, R_ref first, ...) as in quick.
             Preset::Paper => LoopConfig {
                 iterations: 5,
                 k: 16,
                 c_bs: 0.15,
-                temperature: 0.4,
                 train_iterations: 3000,
                 envs: 0,
-                threads_per_job: 1,
                 time_limit_s: 6 * 3600,
                 supervisor: SupervisorKind::Fixed,
                 rungs: 1,
                 keep: 1.0,
-                fill_waves: false,
-                reference_first: true,
-                reference: String::new(),
-                seed: 1,
-                reality_logs: String::new(),
-                deploy_hook: String::new(),
+                ..Preset::Quick.config()
             },
         }
     }

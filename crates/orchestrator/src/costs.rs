@@ -47,12 +47,13 @@ impl Costs {
         anybipe_sim::codec::write_atomic(&dir.join(COSTS_FILE), &json)
     }
 
-    /// Elapsed time (s) the jobs matching `stage` and `iteration` (all: `None`) took together:
-    /// the union of their intervals, so parallel jobs count once and a pause between a crash and
-    /// its resume not at all.
-    pub fn elapsed(&self, iteration: Option<usize>, stage: Option<&str>) -> f64 {
+    /// Elapsed time (s) the jobs that `keep` accepts took together: the union of their
+    /// intervals, so parallel jobs count once and a pause between a crash and its resume not at all.
+    pub fn elapsed(&self, keep: impl Fn(&StageCost) -> bool) -> f64 {
         let mut spans: Vec<(f64, f64)> = self
-            .matching(iteration, stage)
+            .jobs
+            .iter()
+            .filter(|j| keep(j))
             .map(|j| (j.start_unix, j.start_unix + j.wall_s))
             .collect();
         spans.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -72,21 +73,9 @@ impl Costs {
         total + current.map_or(0.0, |(s, e)| e - s)
     }
 
-    fn matching(
-        &self,
-        iteration: Option<usize>,
-        stage: Option<&str>,
-    ) -> impl Iterator<Item = &StageCost> {
-        self.jobs
-            .iter()
-            .filter(move |j| iteration.is_none() || j.iteration == iteration)
-            .filter(move |j| stage.is_none_or(|s| j.stage == s))
-    }
-
-    /// Total wall time (s) of the jobs that match `stage` (all stages: `None`) in `iteration`
-    /// (all: `None`).
-    pub fn total(&self, iteration: Option<usize>, stage: Option<&str>) -> f64 {
-        self.matching(iteration, stage).map(|j| j.wall_s).sum()
+    /// Summed wall time (s) of the jobs that `keep` accepts.
+    pub fn total(&self, keep: impl Fn(&StageCost) -> bool) -> f64 {
+        self.jobs.iter().filter(|j| keep(j)).map(|j| j.wall_s).sum()
     }
 }
 
@@ -117,10 +106,11 @@ mod tests {
                 job(1, "train", 100.0, 1.0),
             ],
         };
-        assert_eq!(c.total(Some(0), Some("train")), 25.0);
-        assert_eq!(c.elapsed(Some(0), Some("train")), 17.0);
-        assert_eq!(c.elapsed(Some(0), None), 20.0);
-        assert_eq!(c.elapsed(None, None), 21.0);
-        assert_eq!(c.elapsed(Some(2), None), 0.0);
+        let train0 = |j: &StageCost| j.iteration == Some(0) && j.stage == "train";
+        assert_eq!(c.total(train0), 25.0);
+        assert_eq!(c.elapsed(train0), 17.0);
+        assert_eq!(c.elapsed(|j| j.iteration == Some(0)), 20.0);
+        assert_eq!(c.elapsed(|_| true), 21.0);
+        assert_eq!(c.elapsed(|j| j.iteration == Some(2)), 0.0);
     }
 }

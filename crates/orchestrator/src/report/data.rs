@@ -1,5 +1,5 @@
 //! Gathers what the report shows from a run folder.
-use crate::costs::Costs;
+use crate::costs::{Costs, StageCost};
 use crate::run::{CandidateRecord, MANIFEST_FILE, Manifest};
 use anybipe_train::tensorboard_read::{Scalars, read_scalars};
 use std::path::{Path, PathBuf};
@@ -185,9 +185,11 @@ impl ReportData {
             });
         }
         let reference = dir.join("reference");
-        let reference_e_train =
-            json(&reference.join("selection.json")).and_then(|v| v["e_train"].as_f64());
-        if let Some(v) = json(&reference.join("selection.json")) {
+        let reference_selection = json(&reference.join("selection.json"));
+        let reference_e_train = reference_selection
+            .as_ref()
+            .and_then(|v| v["e_train"].as_f64());
+        if let Some(v) = &reference_selection {
             training_iterations += v["iteration"].as_u64().unwrap_or(0) as usize;
             fixed_iterations += full;
         }
@@ -237,8 +239,8 @@ impl ReportData {
             reference_e_train,
             reference_curve: curve(&reference),
             stages,
-            total_elapsed_s: costs.elapsed(None, None),
-            training_elapsed_s: costs.elapsed(None, Some("train")),
+            total_elapsed_s: costs.elapsed(|_| true),
+            training_elapsed_s: costs.elapsed(|j| j.stage == "train"),
             training_iterations,
             fixed_iterations,
             shown,
@@ -279,41 +281,18 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
     let mut rows = Vec::new();
     for scope in scopes {
         for stage in ["design", "train", "eval", "deploy"] {
-            let jobs = costs
-                .jobs
-                .iter()
-                .filter(|j| j.iteration == scope && j.stage == stage)
-                .count();
+            // `None` is the reference's training, which belongs to no iteration.
+            let keep = |j: &StageCost| j.iteration == scope && j.stage == stage;
+            let jobs = costs.jobs.iter().filter(|j| keep(j)).count();
             if jobs == 0 {
                 continue;
             }
-            // The reference's training has no iteration; `elapsed(None, ..)` would mean "all".
-            let (elapsed_s, job_s) = match scope {
-                Some(_) => (
-                    costs.elapsed(scope, Some(stage)),
-                    costs.total(scope, Some(stage)),
-                ),
-                None => {
-                    let only = Costs {
-                        jobs: costs
-                            .jobs
-                            .iter()
-                            .filter(|j| j.iteration.is_none())
-                            .cloned()
-                            .collect(),
-                    };
-                    (
-                        only.elapsed(None, Some(stage)),
-                        only.total(None, Some(stage)),
-                    )
-                }
-            };
             rows.push(StageRow {
                 scope: scope.map_or("reference".into(), |i| format!("iteration {i}")),
                 stage: stage.into(),
                 jobs,
-                elapsed_s,
-                job_s,
+                elapsed_s: costs.elapsed(keep),
+                job_s: costs.total(keep),
             });
         }
     }

@@ -1,5 +1,6 @@
 //! The report as one self-contained HTML page (inline CSS and SVG, no scripts, no fetches).
 use super::data::{CandidateRow, ReportData};
+use super::num;
 use super::svg::{escape, line_chart};
 
 const STYLE: &str = "body{font-family:sans-serif;margin:24px;max-width:1100px;color:#222}\
@@ -9,10 +10,6 @@ th{background:#f0f0f0}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .green{background:#2e8b3e}.yellow{background:#c9a400}.red{background:#c0392b}.none{background:#999}\
 pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;overflow:auto;font-size:12px}\
 .chart{display:block;margin:6px 0 14px}";
-
-fn num(x: Option<f64>, digits: usize) -> String {
-    x.map_or("-".into(), |v| format!("{v:.digits$}"))
-}
 
 fn light_badge(light: Option<&str>) -> String {
     match light {

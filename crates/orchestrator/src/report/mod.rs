@@ -13,5 +13,10 @@ pub use data::{CandidateRow, Comparison, IterationRow, ReportData, ReportError, 
 pub use html::render_html;
 pub use text::render_text;
 
+/// An optional figure with `digits` decimals, `-` when there is none (page and summary alike).
+fn num(x: Option<f64>, digits: usize) -> String {
+    x.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
 /// Name of the page `anybipe run` writes into its folder.
 pub const REPORT_FILE: &str = "report.html";

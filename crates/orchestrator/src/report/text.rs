@@ -1,9 +1,6 @@
 //! The report's terminal summary: the same figures as the page, in plain text.
 use super::data::ReportData;
-
-fn num(x: Option<f64>) -> String {
-    x.map_or("-".into(), |v| format!("{v:.4}"))
-}
+use super::num;
 
 /// The summary, ending with a newline.
 pub fn render_text(d: &ReportData) -> String {
@@ -65,9 +62,9 @@ pub fn render_text(d: &ReportData) -> String {
             c.supervisor,
             c.training_elapsed_s,
             c.training_iterations,
-            num(c.best_e_train),
+            num(c.best_e_train, 4),
             d.training_elapsed_s,
-            num(d.best_e_train())
+            num(d.best_e_train(), 4)
         ));
     }
     match &d.shown {
