@@ -273,14 +273,30 @@ impl LocomotionEnv {
                 .map(std::sync::Mutex::new)
                 .collect();
             let next = std::sync::atomic::AtomicUsize::new(0);
+            // Envs finished, counted even when a step panics (so no thread spins forever on it).
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            struct Finished<'a>(&'a std::sync::atomic::AtomicUsize);
+            impl Drop for Finished<'_> {
+                fn drop(&mut self) {
+                    self.0.fetch_add(1, std::sync::atomic::Ordering::Release);
+                }
+            }
             let claim = || {
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     let Some(cell) = cells.get(i) else { break };
+                    let _finished = Finished(&done);
                     // Each cell is claimed exactly once, so the lock is never contended.
                     let mut guard = cell.lock().expect("an env step panicked");
                     let ((slot, a), (o, p)) = &mut *guard;
                     work(((&mut **slot, *a), (&mut **o, &mut **p)));
+                }
+                // A thread out of envs spins until the others finish theirs (at most one env
+                // step) instead of returning to rayon, which would let it fall asleep: waking a
+                // sleeping thread for the next step cost about 140 us on this VM, 3.6 % of a
+                // 128-env step of the point-foot robot.
+                while done.load(std::sync::atomic::Ordering::Acquire) < cells.len() {
+                    std::hint::spin_loop();
                 }
             };
             let threads = self.pool.current_num_threads();
@@ -471,6 +487,15 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
             com_offset,
             total_mass,
         });
+    }
+    // Slots swap between variants without MuJoCo-rs's per-swap layout comparison (which cost
+    // 0.7 % of a step); this is the one check that makes that sound. Copies of one model that
+    // differ only in numbers always pass it.
+    for v in &out {
+        assert!(
+            v.model.is_compatible_with_model(&out[0].model),
+            "model variants must share one memory layout"
+        );
     }
     Ok(out)
 }

@@ -163,7 +163,11 @@ impl Slot {
         let task = &shared.task;
         let robot = &shared.robot;
         let clip = task.env.clip_actions as f32;
-        self.history.rotate_right(1);
+        // Newest first: shift by swapping the buffers (no copies; `rotate_right` showed up at
+        // 1 % of a step in a profile).
+        for i in (1..self.history.len()).rev() {
+            self.history.swap(i, i - 1);
+        }
         for (h, a) in self.history[0].iter_mut().zip(action) {
             *h = a.clamp(-clip, clip);
         }
@@ -409,6 +413,20 @@ impl Slot {
         }
     }
 
+    /// Switches this env's data to model variant `k` (a no-op when it already uses it).
+    fn use_variant(&mut self, shared: &Shared, k: usize) {
+        if k != self.variant {
+            // SAFETY: every variant is a copy of one model with only numeric fields changed, and
+            // `make_variants` checked that all of them share one memory layout, which is what
+            // `swap_model_unchecked` requires.
+            unsafe {
+                self.data
+                    .swap_model_unchecked(shared.variants[k].model.clone());
+            }
+            self.variant = k;
+        }
+    }
+
     /// Curriculum, new model variant, randomised initial state, fresh buffers and commands.
     pub fn reset(&mut self, shared: &Shared) {
         let task = &shared.task;
@@ -434,10 +452,7 @@ impl Slot {
         self.origin = terrain.origin(self.level, self.col);
         if shared.variants.len() > 1 {
             let k = self.rng.below(shared.variants.len());
-            if k != self.variant {
-                self.data.swap_model(shared.variants[k].model.clone());
-                self.variant = k;
-            }
+            self.use_variant(shared, k);
         }
         self.data.reset();
         let init = &task.init_state;
@@ -583,10 +598,7 @@ impl Slot {
                 shared.variants.len()
             )));
         }
-        if variant != self.variant {
-            self.data.swap_model(shared.variants[variant].model.clone());
-            self.variant = variant;
-        }
+        self.use_variant(shared, variant);
         let spec = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
         let mj: Vec<f64> = r.get()?;
         self.data
