@@ -291,6 +291,7 @@ impl Trainer {
         let gamma = self.cfg.algorithm.gamma;
         let (mut obs_n, mut cobs_n, mut mu, mut values, mut scratch) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut scratch_critic = Vec::new();
         let mut actions = vec![0.0f32; n * na];
         for t in 0..self.cfg.num_steps_per_env {
             let out = self.env.output();
@@ -305,22 +306,34 @@ impl Trainer {
                     &mut self.rollout.ref_actions[t * n * na..(t + 1) * n * na],
                 )?;
             }
-            self.ac.actor.infer(
-                self.ac.actor_params(),
-                &obs_n,
-                n,
-                &mut mu,
-                &mut scratch,
-                self.par,
-            );
-            self.ac.critic.infer(
-                self.ac.critic_params(),
-                &cobs_n,
-                n,
-                &mut values,
-                &mut scratch,
-                self.par,
-            );
+            // Actor and critic side by side, one thread each (see `minibatch_loss`).
+            let ac = &self.ac;
+            let mut actor = || {
+                ac.actor.infer(
+                    ac.actor_params(),
+                    &obs_n,
+                    n,
+                    &mut mu,
+                    &mut scratch,
+                    Par::Seq,
+                )
+            };
+            let mut critic = || {
+                ac.critic.infer(
+                    ac.critic_params(),
+                    &cobs_n,
+                    n,
+                    &mut values,
+                    &mut scratch_critic,
+                    Par::Seq,
+                )
+            };
+            if self.par.threads() > 1 {
+                rayon::join(actor, critic);
+            } else {
+                actor();
+                critic();
+            }
             let base = t * n;
             for e in 0..n {
                 let mut logp = -log_norm;
@@ -377,7 +390,7 @@ impl Trainer {
             n,
             &mut values,
             &mut scratch,
-            self.par,
+            Par::Seq,
         );
         let a = &self.cfg.algorithm;
         self.rollout

@@ -22,6 +22,16 @@ fn one_thread_and_a_fixed_seed_reproduce_a_run_bit_for_bit() {
 }
 
 #[test]
+fn two_threads_train_exactly_what_one_thread_trains() {
+    // The env steps deterministically at any thread count, and at 2+ threads the actor and the
+    // critic run side by side, each computing what one thread computes: the runs must agree.
+    let (one, _) = train_on(&out_dir("threads_1"), TrainOptions::default(), None, "", 1);
+    let (two, _) = train_on(&out_dir("threads_2"), TrainOptions::default(), None, "", 2);
+    assert_eq!(two.env.threads(), 2);
+    assert_eq!(one.ac.params, two.ac.params);
+}
+
+#[test]
 fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
     let (whole, s) = train(&out_dir("whole"), TrainOptions::default(), None, "");
     assert_eq!(s.iterations, 4);

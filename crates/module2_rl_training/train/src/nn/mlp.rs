@@ -45,6 +45,9 @@ impl Activation {
 /// call is made inside `ThreadPool::install`); `Threads(0)` means "as many as that pool has" and
 /// `Threads(1)` is the same as `Seq`. The element-wise passes give identical results either way;
 /// only the matrix products may round differently between `Seq` and `Threads`.
+///
+/// PPO does not thread inside a network: its loss runs the actor and the critic side by side on
+/// `Seq` (faster on small networks, and a run then trains the same at any thread count).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Par {
     Seq,

@@ -78,12 +78,22 @@ pub fn minibatch_loss(
 ) -> LossParts {
     let b = mb.size;
     let na = ac.num_actions();
-    let mu = ac
-        .actor
-        .forward(ac.actor_params(), &mb.obs, b, &mut ws.actor, par);
-    let values = ac
-        .critic
-        .forward(ac.critic_params(), &mb.critic_obs, b, &mut ws.critic, par);
+    // With two or more threads the actor and the critic run side by side, each on one thread: a
+    // minibatch's matrices are too small for gemm's own threading, which made the update slower at
+    // 2 threads than at 1 (`cargo bench -p anybipe-train --bench ppo_update`). Each network then
+    // computes exactly what `Par::Seq` computes, at any thread count.
+    let split = par.threads() > 1;
+    let (actor_ws, critic_ws) = (&mut ws.actor, &mut ws.critic);
+    let forward_actor = |w| ac.actor.forward(ac.actor_params(), &mb.obs, b, w, Par::Seq);
+    let forward_critic = |w| {
+        ac.critic
+            .forward(ac.critic_params(), &mb.critic_obs, b, w, Par::Seq)
+    };
+    let (mu, values) = if split {
+        rayon::join(|| forward_actor(actor_ws), || forward_critic(critic_ws))
+    } else {
+        (forward_actor(actor_ws), forward_critic(critic_ws))
+    };
     let log_std = ac.log_std();
     let sigma: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
     let inv_var: Vec<f32> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
@@ -171,21 +181,30 @@ pub fn minibatch_loss(
         }
         ws.d_v.iter_mut().for_each(|g| *g *= c.value_loss_coef);
         let (ar, cr, lr) = (ac.actor_range(), ac.critic_range(), ac.log_std_range());
-        ac.actor.backward(
-            ac.actor_params(),
-            &mut ws.actor,
-            &ws.d_mu,
-            &mut grad[ar],
-            par,
-        );
-        ac.critic.backward(
-            ac.critic_params(),
-            &mut ws.critic,
-            &ws.d_v,
-            &mut grad[cr],
-            par,
-        );
-        for (g, d) in grad[lr].iter_mut().zip(&d_log_std) {
+        debug_assert!(ar.end == cr.start && cr.end == lr.start);
+        let (g_actor, rest) = grad.split_at_mut(ar.end);
+        let (g_critic, g_log_std) = rest.split_at_mut(cr.len());
+        let LossWorkspace {
+            actor,
+            critic,
+            d_mu,
+            d_v,
+        } = ws;
+        let mut backward_actor = || {
+            ac.actor
+                .backward(ac.actor_params(), actor, d_mu, g_actor, Par::Seq)
+        };
+        let mut backward_critic = || {
+            ac.critic
+                .backward(ac.critic_params(), critic, d_v, g_critic, Par::Seq)
+        };
+        if split {
+            rayon::join(backward_actor, backward_critic);
+        } else {
+            backward_actor();
+            backward_critic();
+        }
+        for (g, d) in g_log_std[..lr.len()].iter_mut().zip(&d_log_std) {
             *g += d;
         }
     }

@@ -21,11 +21,16 @@ pub fn out_dir(name: &str) -> PathBuf {
 
 /// A small, single-threaded point-foot task: 8 envs, short rollouts, small networks.
 pub fn small_env(extra_train: &str) -> LocomotionEnv {
+    small_env_on(extra_train, 1)
+}
+
+/// [`small_env`] stepped on `threads` threads.
+pub fn small_env_on(extra_train: &str, threads: usize) -> LocomotionEnv {
     let text = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml")).unwrap();
     let mut doc: toml::Table = text.parse().unwrap();
     let env = doc.get_mut("env").and_then(|v| v.as_table_mut()).unwrap();
     env.insert("num_envs".into(), 8.into());
-    env.insert("threads".into(), 1.into());
+    env.insert("threads".into(), (threads as i64).into());
     let train: toml::Table = format!(
         "num_steps_per_env = 8\nmax_iterations = 4\nsave_interval = 2\n{extra_train}\n[policy]\nactor_hidden_dims = [32, 16]\ncritic_hidden_dims = [32, 16]\n"
     )
@@ -47,6 +52,17 @@ pub fn train(
     reference: Option<&str>,
     extra: &str,
 ) -> (Trainer, anybipe_train::Summary) {
+    train_on(dir, opts, reference, extra, 1)
+}
+
+/// [`train`] on `threads` threads.
+pub fn train_on(
+    dir: &Path,
+    opts: TrainOptions,
+    reference: Option<&str>,
+    extra: &str,
+    threads: usize,
+) -> (Trainer, anybipe_train::Summary) {
     let spec = reference.map(str::to_string);
     let build = move |env: &LocomotionEnv, cfg: &TrainConfig| {
         from_spec(spec.as_deref().unwrap(), env, &cfg.reference)
@@ -56,7 +72,7 @@ pub fn train(
         ..opts
     };
     let mut t = Trainer::new(
-        small_env(extra),
+        small_env_on(extra, threads),
         reward(),
         reference.map(|_| &build as _),
         opts,
