@@ -78,7 +78,7 @@ def rsl_rl_cfg(hidden: list[int]) -> dict:
             "gamma": 0.99,
             "lam": 0.95,
             "value_loss_coef": 1.0,
-            "entropy_coef": 0.01,
+            "entropy_coef": 0.005,  # as tasks/pointfoot_flat.toml sets it
             "learning_rate": 1.0e-3,
             "max_grad_norm": 1.0,
             "use_clipped_value_loss": True,
