@@ -308,32 +308,28 @@ impl Trainer {
             }
             // Actor and critic side by side, one thread each (see `minibatch_loss`).
             let ac = &self.ac;
-            let mut actor = || {
-                ac.actor.infer(
-                    ac.actor_params(),
-                    &obs_n,
-                    n,
-                    &mut mu,
-                    &mut scratch,
-                    Par::Seq,
-                )
-            };
-            let mut critic = || {
-                ac.critic.infer(
-                    ac.critic_params(),
-                    &cobs_n,
-                    n,
-                    &mut values,
-                    &mut scratch_critic,
-                    Par::Seq,
-                )
-            };
-            if self.par.threads() > 1 {
-                rayon::join(actor, critic);
-            } else {
-                actor();
-                critic();
-            }
+            self.par.join(
+                || {
+                    ac.actor.infer(
+                        ac.actor_params(),
+                        &obs_n,
+                        n,
+                        &mut mu,
+                        &mut scratch,
+                        Par::Seq,
+                    )
+                },
+                || {
+                    ac.critic.infer(
+                        ac.critic_params(),
+                        &cobs_n,
+                        n,
+                        &mut values,
+                        &mut scratch_critic,
+                        Par::Seq,
+                    )
+                },
+            );
             let base = t * n;
             for e in 0..n {
                 let mut logp = -log_norm;

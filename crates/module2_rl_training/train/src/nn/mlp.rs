@@ -63,6 +63,20 @@ impl Par {
         }
     }
 
+    /// Runs `a` and `b` side by side when this stands for two or more threads, else one after
+    /// the other: how PPO runs its actor and critic (each on `Seq`).
+    pub fn join<RA: Send, RB: Send>(
+        self,
+        a: impl FnOnce() -> RA + Send,
+        b: impl FnOnce() -> RB + Send,
+    ) -> (RA, RB) {
+        if self.threads() > 1 {
+            rayon::join(a, b)
+        } else {
+            (a(), b())
+        }
+    }
+
     /// The number of threads this stands for (at least 1).
     pub fn threads(self) -> usize {
         match self {

@@ -82,18 +82,17 @@ pub fn minibatch_loss(
     // minibatch's matrices are too small for gemm's own threading, which made the update slower at
     // 2 threads than at 1 (`cargo bench -p anybipe-train --bench ppo_update`). Each network then
     // computes exactly what `Par::Seq` computes, at any thread count.
-    let split = par.threads() > 1;
     let (actor_ws, critic_ws) = (&mut ws.actor, &mut ws.critic);
-    let forward_actor = |w| ac.actor.forward(ac.actor_params(), &mb.obs, b, w, Par::Seq);
-    let forward_critic = |w| {
-        ac.critic
-            .forward(ac.critic_params(), &mb.critic_obs, b, w, Par::Seq)
-    };
-    let (mu, values) = if split {
-        rayon::join(|| forward_actor(actor_ws), || forward_critic(critic_ws))
-    } else {
-        (forward_actor(actor_ws), forward_critic(critic_ws))
-    };
+    let (mu, values) = par.join(
+        || {
+            ac.actor
+                .forward(ac.actor_params(), &mb.obs, b, actor_ws, Par::Seq)
+        },
+        || {
+            ac.critic
+                .forward(ac.critic_params(), &mb.critic_obs, b, critic_ws, Par::Seq)
+        },
+    );
     let log_std = ac.log_std();
     let sigma: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
     let inv_var: Vec<f32> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
@@ -190,20 +189,16 @@ pub fn minibatch_loss(
             d_mu,
             d_v,
         } = ws;
-        let mut backward_actor = || {
-            ac.actor
-                .backward(ac.actor_params(), actor, d_mu, g_actor, Par::Seq)
-        };
-        let mut backward_critic = || {
-            ac.critic
-                .backward(ac.critic_params(), critic, d_v, g_critic, Par::Seq)
-        };
-        if split {
-            rayon::join(backward_actor, backward_critic);
-        } else {
-            backward_actor();
-            backward_critic();
-        }
+        par.join(
+            || {
+                ac.actor
+                    .backward(ac.actor_params(), actor, d_mu, g_actor, Par::Seq)
+            },
+            || {
+                ac.critic
+                    .backward(ac.critic_params(), critic, d_v, g_critic, Par::Seq)
+            },
+        );
         for (g, d) in g_log_std[..lr.len()].iter_mut().zip(&d_log_std) {
             *g += d;
         }
