@@ -615,9 +615,10 @@ fn matmul_nt(dx: &mut [f32], d: &[f32], w: &[f32], m: usize, k: usize, n: usize,
 // ---------------------------------------------------------------------------------------------
 // Fused element-wise passes.
 //
-// Each pass works on blocks of whole rows; a block kernel is compiled twice, for the baseline
-// target and with AVX2 enabled (picked at run time). Both builds do the same f32 operations in
-// the same order (Rust never contracts a*b+c into an FMA), so they give identical results.
+// Each pass works on blocks of whole rows; a block kernel is compiled three times, for the
+// baseline target, with AVX2 and with AVX-512 enabled (the widest the CPU has is picked at run
+// time). All builds do the same f32 operations in the same order (Rust never contracts a*b+c
+// into an FMA), so they give identical results.
 
 /// Threads to use for an element-wise pass over `len` numbers.
 fn ew_threads(par: Par, len: usize) -> usize {
@@ -641,13 +642,30 @@ fn use_avx2() -> bool {
     }
 }
 
-/// Declares a block kernel `$name` that runs the AVX2 build `$avx` of the `#[inline(always)]`
-/// body `$imp` where the CPU has AVX2, the baseline build elsewhere.
+/// Whether the AVX-512 builds of the block kernels may run.
+#[inline]
+fn use_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Declares a block kernel `$name` that runs the AVX-512 build `$wide` or the AVX2 build `$avx`
+/// of the `#[inline(always)]` body `$imp` where the CPU has them, the baseline build elsewhere.
 macro_rules! dispatch {
-    ($name:ident, $avx:ident, $imp:ident, ($($arg:ident: $ty:ty),*)) => {
+    ($name:ident, $avx:ident, $wide:ident, $imp:ident, ($($arg:ident: $ty:ty),*)) => {
         fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
+                if use_avx512() {
+                    // SAFETY: the CPU supports AVX-512F (checked at run time).
+                    return unsafe { $wide($($arg),*) };
+                }
                 if use_avx2() {
                     // SAFETY: the CPU supports AVX2 (checked at run time).
                     return unsafe { $avx($($arg),*) };
@@ -660,14 +678,19 @@ macro_rules! dispatch {
         fn $avx($($arg: $ty),*) {
             $imp($($arg),*)
         }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn $wide($($arg: $ty),*) {
+            $imp($($arg),*)
+        }
     };
 }
 
-dispatch!(bias_act_block, bias_act_block_avx2, bias_act_block_impl,
+dispatch!(bias_act_block, bias_act_block_avx2, bias_act_block_avx512, bias_act_block_impl,
     (y: &mut [f32], b: &[f32], act: Option<Activation>));
-dispatch!(col_sums_block, col_sums_block_avx2, col_sums_block_impl,
+dispatch!(col_sums_block, col_sums_block_avx2, col_sums_block_avx512, col_sums_block_impl,
     (d: &[f32], pg: &mut [f32], width: usize));
-dispatch!(act_grad_block, act_grad_block_avx2, act_grad_block_impl,
+dispatch!(act_grad_block, act_grad_block_avx2, act_grad_block_avx512, act_grad_block_impl,
     (d: &mut [f32], y: &[f32], pg: &mut [f32], width: usize, act: Activation));
 
 /// `y = act(y + b)` on every row of a block (`act = None`: just the bias).
@@ -1285,48 +1308,98 @@ mod tests {
         assert!(d.iter().all(|v| v.is_finite()));
     }
 
+    /// The kernel builds this CPU can run, by name: the baseline and, where supported, AVX2 and
+    /// AVX-512 (each called directly, not through the dispatch).
+    #[allow(clippy::type_complexity)]
+    fn kernel_builds() -> Vec<(
+        &'static str,
+        fn(&mut [f32], &[f32], Option<Activation>),
+        fn(&mut [f32], &[f32], &mut [f32], usize, Activation),
+        fn(&[f32], &mut [f32], usize),
+    )> {
+        let mut out: Vec<(
+            &'static str,
+            fn(&mut [f32], &[f32], Option<Activation>),
+            fn(&mut [f32], &[f32], &mut [f32], usize, Activation),
+            fn(&[f32], &mut [f32], usize),
+        )> = vec![(
+            "baseline",
+            |y, b, a| bias_act_block_impl(y, b, a),
+            |d, y, p, w, a| act_grad_block_impl(d, y, p, w, a),
+            |d, p, w| col_sums_block_impl(d, p, w),
+        )];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if use_avx2() {
+                // SAFETY (all three): the CPU has AVX2, checked just above.
+                out.push((
+                    "avx2",
+                    |y, b, a| unsafe { bias_act_block_avx2(y, b, a) },
+                    |d, y, p, w, a| unsafe { act_grad_block_avx2(d, y, p, w, a) },
+                    |d, p, w| unsafe { col_sums_block_avx2(d, p, w) },
+                ));
+            }
+            if use_avx512() {
+                // SAFETY (all three): the CPU has AVX-512F, checked just above.
+                out.push((
+                    "avx512",
+                    |y, b, a| unsafe { bias_act_block_avx512(y, b, a) },
+                    |d, y, p, w, a| unsafe { act_grad_block_avx512(d, y, p, w, a) },
+                    |d, p, w| unsafe { col_sums_block_avx512(d, p, w) },
+                ));
+            }
+        }
+        out
+    }
+
     #[test]
-    fn avx2_and_baseline_kernels_agree_bit_for_bit() {
-        // `*_impl` called from here is the baseline build; the dispatching kernels take the AVX2
-        // build where the CPU has it.
+    fn every_kernel_build_agrees_bit_for_bit_with_the_scalar_code() {
         let mut rng = Rng::new(6, 0);
         let width = 37;
         let rows = 150;
         let z = rng.uniform_vec(rows * width, -(6.0), 6.0);
         let b = rng.uniform_vec(width, -(1.0), 1.0);
+        let d0 = rng.uniform_vec(rows * width, -(1.0), 1.0);
+        let builds = kernel_builds();
+        eprintln!(
+            "kernel builds checked: {:?}",
+            builds.iter().map(|k| k.0).collect::<Vec<_>>()
+        );
         for act in [
             None,
             Some(Activation::Elu),
             Some(Activation::Tanh),
             Some(Activation::Relu),
         ] {
-            let (mut y1, mut y2) = (z.clone(), z.clone());
-            bias_act_block_impl(&mut y1, &b, act);
-            bias_act_block(&mut y2, &b, act);
-            assert!(
-                y1.iter().zip(&y2).all(|(p, q)| p.to_bits() == q.to_bits()),
-                "{act:?}"
-            );
-            if let Some(a) = act {
-                let d0 = rng.uniform_vec(rows * width, -(1.0), 1.0);
-                let (mut d1, mut d2) = (d0.clone(), d0.clone());
-                let mut p1 = vec![0.0; rows.div_ceil(CHUNK_ROWS) * width];
-                let mut p2 = p1.clone();
-                act_grad_block_impl(&mut d1, &y1, &mut p1, width, a);
-                act_grad_block(&mut d2, &y1, &mut p2, width, a);
-                assert_eq!(d1, d2);
-                assert_eq!(p1, p2);
-                col_sums_block_impl(&d1, &mut p1, width);
-                col_sums_block(&d1, &mut p2, width);
-                assert_eq!(p1, p2);
-            }
-            // And the kernels equal the scalar activation.
-            for (k, v) in y1.iter().enumerate() {
-                let want = match act {
+            // The scalar activation, element by element, is the reference.
+            let want: Vec<f32> = (0..rows * width)
+                .map(|k| match act {
                     None => z[k] + b[k % width],
                     Some(a) => a.apply(z[k] + b[k % width]),
-                };
-                assert_eq!(v.to_bits(), want.to_bits());
+                })
+                .collect();
+            let mut reference: Option<(Vec<f32>, Vec<f32>, Vec<f32>)> = None;
+            for (name, bias_act_k, act_grad_k, col_sums_k) in &builds {
+                let mut y = z.clone();
+                bias_act_k(&mut y, &b, act);
+                assert!(
+                    y.iter().zip(&want).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{name} {act:?}"
+                );
+                let Some(a) = act else { continue };
+                let mut d = d0.clone();
+                let mut p = vec![0.0; rows.div_ceil(CHUNK_ROWS) * width];
+                act_grad_k(&mut d, &y, &mut p, width, a);
+                let mut sums = vec![0.0; rows.div_ceil(CHUNK_ROWS) * width];
+                col_sums_k(&d, &mut sums, width);
+                match &reference {
+                    None => reference = Some((d, p, sums)),
+                    Some((d1, p1, s1)) => {
+                        assert_eq!(&d, d1, "{name} {act:?}");
+                        assert_eq!(&p, p1, "{name} {act:?}");
+                        assert_eq!(&sums, s1, "{name} {act:?}");
+                    }
+                }
             }
         }
     }
