@@ -14,8 +14,9 @@
 //! 8 rad/s, its 95th-percentile tilt |g_xy| under 0.3 and its peak foot force under 6 body weights.
 //! SA itself runs once, in the default twin of the task (`anybipe eval`'s world), on sensor data.
 //!
-//! Run: `cargo bench -p anybipe-eval --bench sa_table4 -- <run dir> [every]`
-//! (a folder of `model_<it>.ckpt` from `anybipe train`; `every` defaults to 1).
+//! Run: `cargo bench -p anybipe-eval --bench sa_table4 -- <run dir> [every] [task.toml]`
+//! (a folder of `model_<it>.ckpt` from `anybipe train`; `every` defaults to 1; the task file whose
+//! [twin] and [safety] SA uses defaults to `tasks/pointfoot_flat.toml`).
 use anybipe_eval::config::{Segment, Solver, TwinConfig};
 use anybipe_eval::homomorphic::joint_map;
 use anybipe_eval::safety::{Light, assess};
@@ -34,6 +35,10 @@ struct Judged {
     safe: bool,
     why: String,
     light: Light,
+    /// SA's failed checks: name, share of steps, worst value.
+    sa_failed: String,
+    /// The judge's smoothness figures measured in SA's world (see `smoothness`).
+    sa_world: String,
 }
 
 fn judge_worlds(base: &TwinConfig) -> Vec<(&'static str, TwinConfig)> {
@@ -109,27 +114,9 @@ fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-/// The judge's truth on one log: (deployable, safe, reason if not).
-fn truth(log: &Log, robot: &RobotModel) -> (bool, bool, String) {
-    if let Some(t) = log.fall_time() {
-        return (false, false, format!("fell at {t:.1} s"));
-    }
-    let idx =
-        joint_map(log, Path::new("judge log"), robot).expect("the twin's log names every joint");
-    let mut excess: f64 = 0.0;
-    for s in &log.steps {
-        for (j, &i) in robot.joints.iter().zip(&idx) {
-            let q = s.joint_pos[i];
-            excess = excess.max(j.range[0] - q).max(q - j.range[1]);
-        }
-    }
-    if excess > 0.1 {
-        return (
-            false,
-            false,
-            format!("joint {excess:.2} rad past its limit"),
-        );
-    }
+/// The judge's smoothness figures of one log: median RMS joint-target speed (rad/s), 95th
+/// percentile tilt |g_xy|, peak foot force (body weights).
+fn smoothness(log: &Log, robot: &RobotModel, idx: &[usize]) -> (f64, f64, f64) {
     let dt = log.meta.control_dt;
     let slew: Vec<f64> = log
         .steps
@@ -161,7 +148,31 @@ fn truth(log: &Log, robot: &RobotModel) -> (bool, bool, String) {
         })
         .fold(0.0, f64::max)
         / weight;
-    let (slew, tilt) = (percentile(slew, 0.5), percentile(tilt, 0.95));
+    (percentile(slew, 0.5), percentile(tilt, 0.95), force)
+}
+
+/// The judge's truth on one log: (deployable, safe, reason if not).
+fn truth(log: &Log, robot: &RobotModel) -> (bool, bool, String) {
+    if let Some(t) = log.fall_time() {
+        return (false, false, format!("fell at {t:.1} s"));
+    }
+    let idx =
+        joint_map(log, Path::new("judge log"), robot).expect("the twin's log names every joint");
+    let mut excess: f64 = 0.0;
+    for s in &log.steps {
+        for (j, &i) in robot.joints.iter().zip(&idx) {
+            let q = s.joint_pos[i];
+            excess = excess.max(j.range[0] - q).max(q - j.range[1]);
+        }
+    }
+    if excess > 0.1 {
+        return (
+            false,
+            false,
+            format!("joint {excess:.2} rad past its limit"),
+        );
+    }
+    let (slew, tilt, force) = smoothness(log, robot, &idx);
     let safe = slew < 8.0 && tilt < 0.3 && force < 6.0;
     let why = if safe {
         String::new()
@@ -261,13 +272,20 @@ fn main() {
         .collect();
     let Some(run) = args.first().map(PathBuf::from) else {
         eprintln!(
-            "usage: cargo bench -p anybipe-eval --bench sa_table4 -- <run dir with model_*.ckpt> [every]"
+            "usage: cargo bench -p anybipe-eval --bench sa_table4 -- <run dir with model_*.ckpt> [every] [task.toml]"
         );
         std::process::exit(2);
     };
     let every: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1).max(1);
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..");
-    let task_path = root.join("tasks/pointfoot_flat.toml");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../..")
+        .canonicalize()
+        .expect("the repository root");
+    // SA's world and thresholds: the task file's [twin] and [safety] (default: the shipped task).
+    let task_path = args
+        .get(2)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("tasks/pointfoot_flat.toml"));
     let (task, robot): (TaskConfig, RobotConfig) = TaskConfig::load(&task_path).expect("task");
     let model = RobotModel::build(&task, &robot, &Terrain::new(&task.terrain)).expect("model");
     let names = anybipe_sim::ObsLayout::new(&task, &model).policy;
@@ -310,27 +328,46 @@ fn main() {
             };
             let r = twin.run("flat", &dir.join("sa")).expect("SA run");
             let log = Log::read(&r.log).expect("log");
-            let light = assess(&log, &r.log, &model, &safety, r.planned_s)
-                .expect("the twin log names every joint")
-                .light;
+            let idx = joint_map(&log, &r.log, &model).expect("the twin's log names every joint");
+            let (slew, tilt, force) = smoothness(&log, &model, &idx);
+            let sa_world = format!("{slew:.1} / {tilt:.2} / {force:.1}");
+            let verdict = assess(&log, &r.log, &model, &safety, r.planned_s)
+                .expect("the twin log names every joint");
+            let sa_failed: Vec<String> = verdict
+                .failed()
+                .map(|c| {
+                    format!(
+                        "{} {:.0} % (worst {:.2})",
+                        c.name,
+                        100.0 * c.share,
+                        c.worst
+                    )
+                })
+                .collect();
             Judged {
                 name,
                 deployable,
                 safe: deployable && safe,
                 why: why.join("; "),
-                light,
+                light: verdict.light,
+                sa_failed: sa_failed.join(", "),
+                sa_world,
             }
         })
         .collect();
-    println!("| policy | judge: deployable | judge: safe | SA | judge's reasons |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| policy | judge: deployable | judge: safe | SA | SA's failed checks | SA world: slew rad/s / tilt p95 / force BW | judge's reasons |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for j in &judged {
         println!(
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             j.name,
             j.deployable,
             j.safe,
             j.light.name(),
+            j.sa_failed,
+            j.sa_world,
             j.why
         );
     }
@@ -338,12 +375,15 @@ fn main() {
         let tp = judged.iter().filter(|j| pred(j) && label(j)).count() as f64;
         let pp = judged.iter().filter(|j| pred(j)).count() as f64;
         let lp = judged.iter().filter(|j| label(j)).count() as f64;
-        (
-            100.0 * tp / pp.max(1.0),
-            100.0 * tp / lp.max(1.0),
-            pp as usize,
-            lp as usize,
-        )
+        // A ratio over an empty side is undefined: printed as `-`.
+        let pct = |den: f64| {
+            if den > 0.0 {
+                format!("{:.1}", 100.0 * tp / den)
+            } else {
+                "-".to_string()
+            }
+        };
+        (pct(pp), pct(lp), pp as usize, lp as usize)
     };
     let (ap, ar, pp, lp) = pr(&|j| j.light != Light::Red, &|j| j.deployable);
     let (sap, sar, spp, slp) = pr(&|j| j.light == Light::Green, &|j| j.safe);
@@ -357,7 +397,7 @@ fn main() {
     println!("| name | AP | AR | S-AP | S-AR | SR (S-SR) | policies |");
     println!("|---|---|---|---|---|---|---|");
     println!(
-        "| pointfoot (ours) | {ap:.1} | {ar:.1} | {sap:.1} | {sar:.1} | {:.1} ({:.1}) | {} |",
+        "| pointfoot (ours) | {ap} | {ar} | {sap} | {sar} | {:.1} ({:.1}) | {} |",
         100.0 * pp as f64 / total,
         100.0 * spp as f64 / total,
         judged.len()
@@ -368,5 +408,5 @@ fn main() {
         judged.len(),
         t0.elapsed().as_secs_f64()
     );
-    println!("(AP and AR are 0/0, shown as 0.0, when the set has no positive on that side.)");
+    println!("(`-`: undefined, no positive on that side; SA's thresholds from {})", task_path.display());
 }

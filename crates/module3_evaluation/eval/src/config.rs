@@ -2,6 +2,7 @@
 //! and `[safety]` (SA's thresholds). `[mapping]` lives in `mapping.rs`. Unknown keys are errors
 //! that name the task file and the key.
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A section of the task file that cannot be used.
@@ -247,7 +248,19 @@ pub struct SafetyConfig {
     pub max_gravity_xy: f64,
     /// Share of steps a warning check may exceed its threshold before it warns.
     pub warning_allowed: f64,
+    /// Per-warning shares that replace `warning_allowed` for the named check, e.g.
+    /// `allowed = { action_rate = 0.5 }`: warn when the median joint-target speed is too high
+    /// rather than when 2 % of steps are. Keys: [`WARNING_CHECKS`].
+    pub allowed: BTreeMap<String, f64>,
 }
+
+/// The warning-level checks of SA, by the names their results carry.
+pub const WARNING_CHECKS: [&str; 4] = [
+    "feet_contact_forces",
+    "action_rate",
+    "total_torque",
+    "gravity_deviation",
+];
 
 impl Default for SafetyConfig {
     fn default() -> Self {
@@ -261,6 +274,7 @@ impl Default for SafetyConfig {
             max_total_torque_share: 0.4,
             max_gravity_xy: 0.25,
             warning_allowed: 0.02,
+            allowed: BTreeMap::new(),
         }
     }
 }
@@ -292,6 +306,33 @@ impl SafetyConfig {
                 return Err(invalid(path, "safety", format!("`{k}` must be positive")));
             }
         }
+        for (k, &v) in &cfg.allowed {
+            if !WARNING_CHECKS.contains(&k.as_str()) {
+                return Err(invalid(
+                    path,
+                    "safety",
+                    format!(
+                        "`allowed.{k}` names no warning check (known: {})",
+                        WARNING_CHECKS.join(", ")
+                    ),
+                ));
+            }
+            if !(0.0..=1.0).contains(&v) {
+                return Err(invalid(
+                    path,
+                    "safety",
+                    format!("`allowed.{k}` must be a share of steps in [0, 1], not {v}"),
+                ));
+            }
+        }
         Ok(cfg)
+    }
+
+    /// The share of steps the warning check `name` may exceed its threshold.
+    pub fn allowed_for(&self, name: &str) -> f64 {
+        self.allowed
+            .get(name)
+            .copied()
+            .unwrap_or(self.warning_allowed)
     }
 }

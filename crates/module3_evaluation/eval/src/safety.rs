@@ -394,7 +394,7 @@ pub fn assess(
                 &c,
                 n,
                 threshold,
-                cfg.warning_allowed,
+                cfg.allowed_for("feet_contact_forces"),
                 |c| format!("foot force up to {:.1} body weights", c.worst),
             ));
         }
@@ -418,7 +418,7 @@ pub fn assess(
         &c,
         total.saturating_sub(1),
         cfg.max_action_rate,
-        cfg.warning_allowed,
+        cfg.allowed_for("action_rate"),
         |c| {
             format!(
                 "joint targets moving at up to {:.1} rad/s (RMS over joints)",
@@ -442,7 +442,7 @@ pub fn assess(
         &c,
         total,
         cfg.max_total_torque_share,
-        cfg.warning_allowed,
+        cfg.allowed_for("total_torque"),
         |c| {
             format!(
                 "total torque up to {:.0} % of the summed limits",
@@ -465,7 +465,7 @@ pub fn assess(
         &c,
         total,
         cfg.max_gravity_xy,
-        cfg.warning_allowed,
+        cfg.allowed_for("gravity_deviation"),
         |c| {
             format!(
                 "tilt up to |g_xy| = {:.2} ({:.0} deg)",

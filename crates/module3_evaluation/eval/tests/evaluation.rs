@@ -29,10 +29,21 @@ fn dir(name: &str) -> PathBuf {
 }
 
 /// A task file with extra TOML appended (read as if it were the shipped file).
+/// The shipped task `name` with the tables of `extra` merged in, key by key (so `extra` may set
+/// keys of a section the task file already has).
 fn task(name: &str, extra: &str) -> (TaskConfig, RobotConfig) {
     let path = root().join("tasks").join(format!("{name}.toml"));
-    let text = std::fs::read_to_string(&path).unwrap() + "\n" + extra;
-    TaskConfig::from_str(&path, &text).unwrap()
+    let mut base: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+    let add: toml::Table = extra.parse().unwrap();
+    for (k, v) in add {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(a)) => b.extend(a),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+    TaskConfig::from_str(&path, &toml::to_string(&base).unwrap()).unwrap()
 }
 
 /// A linear policy `actions = obs W` exported as ONNX, with the task layout's names.
@@ -353,6 +364,22 @@ fn bad_twin_and_mapping_sections_name_the_key() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("max_action_rate"), "{e}");
+    let (t, _) = task(
+        "pointfoot_flat",
+        "[safety]\nallowed = { action_rates = 0.5 }\n",
+    );
+    let e = SafetyConfig::from_task(&t.path, t.safety.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("allowed.action_rates") && e.contains("gravity_deviation"),
+        "{e}"
+    );
+    let (t, _) = task("pointfoot_flat", "[safety]\nallowed = { action_rate = 1.5 }\n");
+    let e = SafetyConfig::from_task(&t.path, t.safety.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("allowed.action_rate") && e.contains("1.5"), "{e}");
 }
 
 /// A hand-written "robot" log for the pointfoot: standing at the default pose with small motions.
@@ -451,6 +478,25 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
     assert_eq!(v.light, Light::Yellow);
     let failed: Vec<&str> = v.failed().map(|c| c.name.as_str()).collect();
     assert_eq!(failed, ["action_rate"]);
+    // Jitter in 30 of 100 steps: a warning at the default 2 %, none where the task allows half
+    // the steps (a median rule) for the action rate alone.
+    let bursts = d.join("bursts.mcap");
+    robot_log(&bursts, &model, 100, |k, s| {
+        if (20..50).contains(&k) {
+            s.action = vec![if k % 2 == 0 { 1.0 } else { -1.0 }; 6];
+        }
+    });
+    let log = Log::read(&bursts).unwrap();
+    let v = assess(&log, &bursts, &model, &cfg, 2.0).unwrap();
+    assert_eq!(v.light, Light::Yellow);
+    let (t, _) = task("pointfoot_flat", "[safety]\nallowed = { action_rate = 0.5 }\n");
+    let median_rule = SafetyConfig::from_task(&t.path, t.safety.as_ref()).unwrap();
+    assert_eq!(median_rule.allowed_for("action_rate"), 0.5);
+    assert_eq!(median_rule.allowed_for("gravity_deviation"), 0.02);
+    let v = assess(&log, &bursts, &model, &median_rule, 2.0).unwrap();
+    assert_eq!(v.light, Light::Green, "{v:#?}");
+    let c = v.checks.iter().find(|c| c.name == "action_rate").unwrap();
+    assert!((c.share - 0.3).abs() < 0.02, "{}", c.share);
     // An operator stop fails the deployment, as the paper prescribes.
     let stopped = d.join("stopped.mcap");
     robot_log(&stopped, &model, 50, |_, _| {});
