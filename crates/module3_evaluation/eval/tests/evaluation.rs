@@ -359,26 +359,20 @@ fn bad_twin_and_mapping_sections_name_the_key() {
         e.contains("feet_first_contact") && e.contains("derived from feet_contact"),
         "{e}"
     );
-    let (t, _) = task("pointfoot_flat", "[safety]\nmax_action_rate = -1.0\n");
-    let e = SafetyConfig::from_task(&t.path, t.safety.as_ref())
-        .unwrap_err()
-        .to_string();
+    let safety_error = |extra: &str| {
+        let (t, _) = task("pointfoot_flat", extra);
+        SafetyConfig::from_task(&t.path, t.safety.as_ref())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = safety_error("[safety]\nmax_action_rate = -1.0\n");
     assert!(e.contains("max_action_rate"), "{e}");
-    let (t, _) = task(
-        "pointfoot_flat",
-        "[safety]\nallowed = { action_rates = 0.5 }\n",
-    );
-    let e = SafetyConfig::from_task(&t.path, t.safety.as_ref())
-        .unwrap_err()
-        .to_string();
+    let e = safety_error("[safety]\nallowed = { action_rates = 0.5 }\n");
     assert!(
         e.contains("allowed.action_rates") && e.contains("gravity_deviation"),
         "{e}"
     );
-    let (t, _) = task("pointfoot_flat", "[safety]\nallowed = { action_rate = 1.5 }\n");
-    let e = SafetyConfig::from_task(&t.path, t.safety.as_ref())
-        .unwrap_err()
-        .to_string();
+    let e = safety_error("[safety]\nallowed = { action_rate = 1.5 }\n");
     assert!(e.contains("allowed.action_rate") && e.contains("1.5"), "{e}");
 }
 
