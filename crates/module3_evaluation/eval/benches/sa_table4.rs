@@ -335,14 +335,7 @@ fn main() {
                 .expect("the twin log names every joint");
             let sa_failed: Vec<String> = verdict
                 .failed()
-                .map(|c| {
-                    format!(
-                        "{} {:.0} % (worst {:.2})",
-                        c.name,
-                        100.0 * c.share,
-                        c.worst
-                    )
-                })
+                .map(|c| format!("{} {:.0} % (worst {:.2})", c.name, 100.0 * c.share, c.worst))
                 .collect();
             Judged {
                 name,
@@ -408,5 +401,8 @@ fn main() {
         judged.len(),
         t0.elapsed().as_secs_f64()
     );
-    println!("(`-`: undefined, no positive on that side; SA's thresholds from {})", task_path.display());
+    println!(
+        "(`-`: undefined, no positive on that side; SA's thresholds from {})",
+        task_path.display()
+    );
 }

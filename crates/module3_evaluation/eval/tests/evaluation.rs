@@ -373,7 +373,10 @@ fn bad_twin_and_mapping_sections_name_the_key() {
         "{e}"
     );
     let e = safety_error("[safety]\nallowed = { action_rate = 1.5 }\n");
-    assert!(e.contains("allowed.action_rate") && e.contains("1.5"), "{e}");
+    assert!(
+        e.contains("allowed.action_rate") && e.contains("1.5"),
+        "{e}"
+    );
 }
 
 /// A hand-written "robot" log for the pointfoot: standing at the default pose with small motions.
@@ -483,7 +486,10 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
     let log = Log::read(&bursts).unwrap();
     let v = assess(&log, &bursts, &model, &cfg, 2.0).unwrap();
     assert_eq!(v.light, Light::Yellow);
-    let (t, _) = task("pointfoot_flat", "[safety]\nallowed = { action_rate = 0.5 }\n");
+    let (t, _) = task(
+        "pointfoot_flat",
+        "[safety]\nallowed = { action_rate = 0.5 }\n",
+    );
     let median_rule = SafetyConfig::from_task(&t.path, t.safety.as_ref()).unwrap();
     assert_eq!(median_rule.allowed_for("action_rate"), 0.5);
     assert_eq!(median_rule.allowed_for("gravity_deviation"), 0.02);
