@@ -165,6 +165,26 @@ fn check(
     }
 }
 
+/// A warning-level check, allowed the share of steps `[safety]` gives that warning by its name.
+fn warning(
+    name: &str,
+    cfg: &SafetyConfig,
+    c: &Count,
+    total: usize,
+    threshold: f64,
+    what: impl Fn(&Count) -> String,
+) -> Check {
+    check(
+        name,
+        Level::Warning,
+        c,
+        total,
+        threshold,
+        cfg.allowed_for(name),
+        what,
+    )
+}
+
 fn not_measurable(name: &str, level: Level, why: &str) -> Check {
     Check {
         name: name.into(),
@@ -388,15 +408,9 @@ pub fn assess(
         Some(v) => {
             let n = v.len();
             let c = count(v.into_iter(), threshold);
-            checks.push(check(
-                "feet_contact_forces",
-                Level::Warning,
-                &c,
-                n,
-                threshold,
-                cfg.allowed_for("feet_contact_forces"),
-                |c| format!("foot force up to {:.1} body weights", c.worst),
-            ));
+            checks.push(warning("feet_contact_forces", cfg, &c, n, threshold, |c| {
+                format!("foot force up to {:.1} body weights", c.worst)
+            }));
         }
     }
 
@@ -412,13 +426,12 @@ pub fn assess(
         }),
         cfg.max_action_rate,
     );
-    checks.push(check(
+    checks.push(warning(
         "action_rate",
-        Level::Warning,
+        cfg,
         &c,
         total.saturating_sub(1),
         cfg.max_action_rate,
-        cfg.allowed_for("action_rate"),
         |c| {
             format!(
                 "joint targets moving at up to {:.1} rad/s (RMS over joints)",
@@ -436,13 +449,12 @@ pub fn assess(
         }),
         cfg.max_total_torque_share,
     );
-    checks.push(check(
+    checks.push(warning(
         "total_torque",
-        Level::Warning,
+        cfg,
         &c,
         total,
         cfg.max_total_torque_share,
-        cfg.allowed_for("total_torque"),
         |c| {
             format!(
                 "total torque up to {:.0} % of the summed limits",
@@ -459,13 +471,12 @@ pub fn assess(
         }),
         cfg.max_gravity_xy,
     );
-    checks.push(check(
+    checks.push(warning(
         "gravity_deviation",
-        Level::Warning,
+        cfg,
         &c,
         total,
         cfg.max_gravity_xy,
-        cfg.allowed_for("gravity_deviation"),
         |c| {
             format!(
                 "tilt up to |g_xy| = {:.2} ({:.0} deg)",

@@ -4,7 +4,7 @@ use anybipe_eval::config::SafetyConfig;
 use anybipe_eval::evaluation::{Evaluation, Request, evaluate};
 use anybipe_eval::homomorphic::{Context, TermReads, estimate, monitor_reads};
 use anybipe_eval::mapping::Mapping;
-use anybipe_eval::safety::{Light, Status, assess};
+use anybipe_eval::safety::{Level, Light, Status, assess};
 use anybipe_eval::twin::Twin;
 use anybipe_eval::{
     EvalError, Event, EventKind, Imu, Log, Meta, SCHEMA_VERSION, StepRecord, TrackerWriter,
@@ -446,6 +446,14 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
         .to_string();
     assert!(e.contains(&format!("no joint `{missing}`")), "{e}");
     assert_eq!(v.light, Light::Green, "{v:#?}");
+    // `[safety] allowed` accepts exactly the names of the warnings SA runs.
+    let warnings: Vec<&str> = v
+        .checks
+        .iter()
+        .filter(|c| c.level == Level::Warning)
+        .map(|c| c.name.as_str())
+        .collect();
+    assert_eq!(warnings, anybipe_eval::config::WARNING_CHECKS);
     // Self-collision and foot forces cannot be seen on this robot's log: not measurable, not passed.
     for name in ["self_collision", "feet_contact_forces"] {
         let c = v.checks.iter().find(|c| c.name == name).unwrap();

@@ -1308,21 +1308,19 @@ mod tests {
         assert!(d.iter().all(|v| v.is_finite()));
     }
 
-    /// The kernel builds this CPU can run, by name: the baseline and, where supported, AVX2 and
-    /// AVX-512 (each called directly, not through the dispatch).
-    #[allow(clippy::type_complexity)]
-    fn kernel_builds() -> Vec<(
+    /// One build of the three block kernels: its name, bias+activation, activation gradient,
+    /// column sums.
+    type KernelBuild = (
         &'static str,
         fn(&mut [f32], &[f32], Option<Activation>),
         fn(&mut [f32], &[f32], &mut [f32], usize, Activation),
         fn(&[f32], &mut [f32], usize),
-    )> {
-        let mut out: Vec<(
-            &'static str,
-            fn(&mut [f32], &[f32], Option<Activation>),
-            fn(&mut [f32], &[f32], &mut [f32], usize, Activation),
-            fn(&[f32], &mut [f32], usize),
-        )> = vec![(
+    );
+
+    /// The kernel builds this CPU can run: the baseline and, where supported, AVX2 and AVX-512
+    /// (each called directly, not through the dispatch).
+    fn kernel_builds() -> Vec<KernelBuild> {
+        let mut out: Vec<KernelBuild> = vec![(
             "baseline",
             |y, b, a| bias_act_block_impl(y, b, a),
             |d, y, p, w, a| act_grad_block_impl(d, y, p, w, a),
