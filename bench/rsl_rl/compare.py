@@ -135,10 +135,14 @@ def run_rsl_rl(hidden: list[int], iterations: int, stepping: str, threads: int, 
     with contextlib.redirect_stdout(io.StringIO()):
         runner = OnPolicyRunner(env, rsl_rl_cfg(hidden), log_dir=log_dir, device="cpu")
     times: list[tuple[float, float]] = []
+    physics: list[float] = []  # wall seconds of each iteration inside the MuJoCo stepping calls
+    physics_mark = [0.0]
     original_log = runner.logger.log
 
     def log(**kw):
         times.append((kw["collect_time"], kw["learn_time"]))
+        physics.append(env.physics_s - physics_mark[0])
+        physics_mark[0] = env.physics_s
         with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints a 30-line block per iteration
             original_log(**kw)
         n = len(times)
@@ -153,6 +157,7 @@ def run_rsl_rl(hidden: list[int], iterations: int, stepping: str, threads: int, 
     with contextlib.redirect_stdout(io.StringIO()):
         runner.learn(1)  # warm-up: first-call allocations, thread pools, the logging writer
     times.clear()
+    physics.clear()
     runner.learn(iterations)
     coll = [c for c, _ in times]
     learn = [l for _, l in times]
@@ -161,6 +166,7 @@ def run_rsl_rl(hidden: list[int], iterations: int, stepping: str, threads: int, 
         "steps_per_s": total_steps / (sum(coll) + sum(learn)),
         "collection_s": statistics.median(coll),
         "learning_s": statistics.median(learn),
+        "physics_s": statistics.median(physics),
         "median_steps_per_s": statistics.median(NUM_ENVS * STEPS_PER_ENV / (c + l) for c, l in times),
         "iterations": len(times),
     }
@@ -199,7 +205,7 @@ def run_ours(hidden: list[int], iterations: int, threads: int, binary: Path, tmp
         sys.exit(f"no 'trained ... in X s' line in the output of anybipe train:\n{p.stdout}")
     its, steps, secs = int(m.group(1)), int(m.group(2)), float(m.group(3))
     res = {"steps_per_s": steps / secs, "iterations": its, "collection_s": float("nan"),
-           "learning_s": float("nan"), "median_steps_per_s": float("nan")}
+           "learning_s": float("nan"), "physics_s": float("nan"), "median_steps_per_s": float("nan")}
     # Per-iteration times from the run's TensorBoard events (Perf/collection time, Perf/learning_time).
     events = sorted(glob.glob(str(out_dir / "events.out.tfevents.*")))
     if events:
@@ -215,6 +221,10 @@ def run_ours(hidden: list[int], iterations: int, threads: int, binary: Path, tmp
             res["learning_s"] = statistics.median(learn)
             res["median_steps_per_s"] = statistics.median(
                 NUM_ENVS * STEPS_PER_ENV / (c + l) for c, l in zip(coll, learn))
+        if "Perf/physics_time" in tags:
+            # CPU seconds inside mj_step summed over the env threads; / threads is the wall time the
+            # physics takes when the threads share it perfectly.
+            res["physics_s"] = statistics.median(e.value for e in ea.Scalars("Perf/physics_time")) / threads
     return res
 
 
@@ -269,16 +279,26 @@ def main() -> None:
     print(f"\nload after: {load_avg()}")
     print(f"\n{NUM_ENVS} envs x {STEPS_PER_ENV} steps per iteration, {args.iterations} timed iterations; "
           "env-steps/s = all env steps / (collection + learning time); s/it are medians")
-    hdr = f"{'stack':<28} {'network':<16} {'env-steps/s':>11} {'median it':>10} {'collect s/it':>12} {'learn s/it':>10} {'ours/rsl_rl':>11}"
+    hdr = (f"{'stack':<28} {'network':<16} {'env-steps/s':>11} {'median it':>10} {'collect s/it':>12} "
+           f"{'physics s/it':>12} {'learn s/it':>10} {'ours/rsl_rl':>11}")
     print(hdr)
     print("-" * len(hdr))
     for net, hidden, r, o in rows:
         name = "x".join(map(str, hidden))
         print(f"{'rsl_rl+torch (' + stepping + ')':<28} {name:<16} {r['steps_per_s']:>11.0f} {r['median_steps_per_s']:>10.0f} "
-              f"{r['collection_s']:>12.3f} {r['learning_s']:>10.3f} {'':>11}")
+              f"{r['collection_s']:>12.3f} {r['physics_s']:>12.3f} {r['learning_s']:>10.3f} {'':>11}")
         print(f"{'anybipe':<28} {name:<16} {o['steps_per_s']:>11.0f} {o['median_steps_per_s']:>10.0f} "
-              f"{o['collection_s']:>12.3f} {o['learning_s']:>10.3f} {o['steps_per_s'] / r['steps_per_s']:>10.2f}x")
-    print("('median it' = median over iterations of 6144 / (collection + learning) of one iteration)")
+              f"{o['collection_s']:>12.3f} {o['physics_s']:>12.3f} {o['learning_s']:>10.3f} "
+              f"{o['steps_per_s'] / r['steps_per_s']:>10.2f}x")
+    print("('median it' = median over iterations of 6144 / (collection + learning) of one iteration;")
+    print(" 'physics s/it': rsl_rl's wall time in the mujoco.rollout / mj_step calls, anybipe's CPU time in")
+    print(" mj_step / threads)")
+    print("\nBound set by the physics both stacks share: rsl_rl's median s/it over anybipe's physics s/it,")
+    print("and over anybipe's physics + learning s/it (what anybipe would reach with zero env overhead):")
+    for net, hidden, r, o in rows:
+        rsl_it = NUM_ENVS * STEPS_PER_ENV / r["median_steps_per_s"]
+        print(f"  {'x'.join(map(str, hidden)):<16} physics only {rsl_it / o['physics_s']:5.2f}x   "
+              f"physics + learning {rsl_it / (o['physics_s'] + o['learning_s']):5.2f}x")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import math
 import os
 import tomllib
 from pathlib import Path
+from time import perf_counter
 
 import mujoco
 import mujoco.rollout
@@ -153,6 +154,7 @@ class PointFootEnv(VecEnv):
         self.num_envs = num_envs
         self.device = device
         self.stepping = stepping
+        self.physics_s = 0.0  # wall seconds inside the MuJoCo stepping calls, for compare.py's floor
         self.threads = threads
         self.rng = np.random.default_rng(seed)
         self.robot = robot = load_robot(robot_toml or REPO / "robots/pointfoot/robot.toml")
@@ -198,6 +200,11 @@ class PointFootEnv(VecEnv):
             mv.body_inertia[self.base_id] *= new_mass / base_mass
             mv.body_ipos[self.base_id] += com
             mujoco.mj_setConst(mv, mujoco.MjData(mv))
+            # anybipe skips island discovery on a one-tree model (`model::skip_unused_physics`: the
+            # trajectory stays bit for bit the same); so does this env, to run the same physics work.
+            # Sensors stay on here: this env reads its state from them.
+            if mv.ntree <= 1:
+                mv.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
             self.models.append(mv)
             self.var_friction.append(fr)
             self.var_added_mass.append(added)
@@ -286,6 +293,7 @@ class PointFootEnv(VecEnv):
     def physics(self) -> np.ndarray:
         """`decimation` physics steps of every env with the PD targets held; returns which stayed valid."""
         t0 = self.time.copy()
+        wall0 = perf_counter()
         if self.stepping == "rollout":
             self.ctrl[:] = self.targets[:, None, :]
             self.roll.rollout(self.model_list, self.roll_datas, self.state, self.ctrl, nstep=DECIMATION,
@@ -308,6 +316,7 @@ class PointFootEnv(VecEnv):
                 qvel[i] = d.qvel
                 sens[i] = d.sensordata
                 time[i] = d.time
+        self.physics_s += perf_counter() - wall0
         # MuJoCo resets a diverged simulation (its clock rewinds): such a step is not valid.
         return (np.abs(self.time - (t0 + DECIMATION * SIM_DT)) < 0.5 * SIM_DT) & np.isfinite(self.qpos).all(axis=1)
 

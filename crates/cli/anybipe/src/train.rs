@@ -182,6 +182,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     bar.finish_and_clear();
     let l = &summary.final_log;
     let total_s = summary.collection_s + summary.learning_s;
+    let threads = trainer.env.pool().current_num_threads();
     println!(
         "trained {} iterations ({} env steps in total) in {:.1} s this session",
         summary.iterations, summary.total_steps, total_s
@@ -192,10 +193,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
     );
     if total_s > 0.0 {
         println!(
-            "cost split: collection {:.1} s ({:.0} %, of which reward evaluation {:.2} CPU-s), learning {:.1} s ({:.0} %)",
+            "cost split: collection {:.1} s ({:.0} %, of which MuJoCo physics {:.1} CPU-s and reward evaluation {:.2} CPU-s over {} threads), learning {:.1} s ({:.0} %)",
             summary.collection_s,
             100.0 * summary.collection_s / total_s,
+            summary.physics_s,
             summary.reward_s,
+            threads,
             summary.learning_s,
             100.0 * summary.learning_s / total_s
         );

@@ -121,9 +121,11 @@ fn main() {
                 .num_threads(threads)
                 .build()
                 .expect("pool");
-            let mut datas: Vec<Data> = (0..envs)
-                .map(|_| MjData::new(env.robot().model.clone()))
-                .collect();
+            // The env skips the parts of the step it never uses; so does the raw loop.
+            let mut raw_model = (*env.robot().model).clone();
+            anybipe_sim::model::skip_unused_physics(&mut raw_model);
+            let raw_model = std::sync::Arc::new(raw_model);
+            let mut datas: Vec<Data> = (0..envs).map(|_| MjData::new(raw_model.clone())).collect();
             datas.iter_mut().for_each(|d| init(&env, d));
             raw_round(&env, &mut datas, &pool, steps / 5 + 1);
             env_round(&mut env, steps / 5 + 1, threads);

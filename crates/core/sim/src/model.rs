@@ -321,3 +321,21 @@ fn find_actuator(model: &MjModel, j: usize) -> Option<usize> {
             && model.actuator_trnid()[a][0] as usize == j
     })
 }
+
+/// Turns off the parts of MuJoCo's step that the training env never uses and that cannot change a
+/// trajectory, so training is bit for bit what it was with them on, only cheaper:
+/// - sensors: the env reads MuJoCo's state (qpos, qvel, xpos, contacts), never `sensordata`, and
+///   sensors never feed back into the dynamics (the accelerometer alone costs an extra
+///   `mj_rnePostConstraint` pass);
+/// - island discovery, when the model has one kinematic tree: every constraint of one tree lands
+///   in one island, so the per-island solve is the whole-system solve with extra bookkeeping.
+///
+/// Together about 10 % of a point-foot physics step. The twin keeps its own model, sensors on;
+/// `tests/skip_unused_physics.rs` holds the bit-for-bit claim against the full step.
+pub fn skip_unused_physics(model: &mut MjModel) {
+    let mut flags = MjtDisableBit::mjDSBL_SENSOR as i32;
+    if model.ffi().ntree <= 1 {
+        flags |= MjtDisableBit::mjDSBL_ISLAND as i32;
+    }
+    model.opt_mut().disableflags |= flags;
+}

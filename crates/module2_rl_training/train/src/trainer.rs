@@ -48,7 +48,11 @@ pub struct IterationLog {
     pub mean_success: f32,
     pub collection_s: f64,
     pub learning_s: f64,
+    /// CPU seconds (summed over the env threads) inside the reward's terms.
     pub reward_s: f64,
+    /// CPU seconds (summed over the env threads) inside MuJoCo's `mj_step`: the floor of the
+    /// collection that no trainer on the same physics can go below.
+    pub physics_s: f64,
     pub total_s: f64,
     pub eta_s: f64,
     pub beta: f32,
@@ -66,6 +70,7 @@ pub struct Summary {
     pub collection_s: f64,
     pub learning_s: f64,
     pub reward_s: f64,
+    pub physics_s: f64,
     pub final_log: IterationLog,
     pub checkpoint: Option<PathBuf>,
     pub onnx: Option<PathBuf>,
@@ -251,6 +256,7 @@ impl Trainer {
             summary.collection_s += log.collection_s;
             summary.learning_s += log.learning_s;
             summary.reward_s += log.reward_s;
+            summary.physics_s += log.physics_s;
             progress(&log);
             let done = self.iteration == end;
             if self.iteration % self.cfg.save_interval.max(1) == 0 || done {
@@ -279,6 +285,7 @@ impl Trainer {
     fn iterate(&mut self) -> Result<IterationLog, TrainError> {
         let it_start = Instant::now();
         let reward0 = self.env.reward_seconds();
+        let physics0 = self.env.physics_seconds();
         let (n, na) = (self.env.num_envs(), self.env.num_actions());
         let (no, nc) = (self.rollout.num_obs, self.rollout.num_critic_obs);
         let sigma: Vec<f32> = self.ac.log_std().iter().map(|l| l.exp()).collect();
@@ -431,6 +438,7 @@ impl Trainer {
             collection_s,
             learning_s,
             reward_s: self.env.reward_seconds() - reward0,
+            physics_s: self.env.physics_seconds() - physics0,
             total_s: self.total_seconds,
             eta_s: remaining * self.total_seconds / self.iteration.max(1) as f64,
             beta,
@@ -519,6 +527,7 @@ impl Trainer {
         w.add_scalar("Perf/collection time", it, log.collection_s as f32)?;
         w.add_scalar("Perf/learning_time", it, log.learning_s as f32)?;
         w.add_scalar("Perf/reward_time", it, log.reward_s as f32)?;
+        w.add_scalar("Perf/physics_time", it, log.physics_s as f32)?;
         Ok(())
     }
 

@@ -445,6 +445,7 @@ fn make_variants(task: &TaskConfig, robot: &RobotModel) -> Result<Vec<ModelVaria
     let mut out = Vec::with_capacity(count);
     for _ in 0..count {
         let mut m = (*robot.model).clone();
+        crate::model::skip_unused_physics(&mut m);
         let friction = dr.friction.draw(&mut rng, task.terrain.friction);
         let added_mass = dr.added_mass.draw(&mut rng, 0.0);
         let com_offset = [
