@@ -1,6 +1,6 @@
 """Env-steps/s of anybipe against rsl_rl + PyTorch + MuJoCo's Python bindings, on the same task.
 
-    /tmp/rslrl-venv/bin/python bench/rsl_rl/compare.py --iterations 30 --network both
+    /tmp/rslrl-venv/bin/python bench/rsl_rl/compare.py --iterations 30 --network both [--pairs 5]
 
 For each network it trains rsl_rl's OnPolicyRunner on pointfoot_env.PointFootEnv for one warm-up iteration
 and then N timed ones, then runs `target/release/anybipe train` for N iterations with the same settings,
@@ -188,9 +188,9 @@ def task_file(hidden: list[int], tmp: Path) -> Path:
     return out
 
 
-def run_ours(hidden: list[int], iterations: int, threads: int, binary: Path, tmp: Path) -> dict:
+def run_ours(hidden: list[int], iterations: int, threads: int, binary: Path, tmp: Path, pair: int) -> dict:
     task = task_file(hidden, tmp)
-    out_dir = tmp / f"ours_{'x'.join(map(str, hidden))}"
+    out_dir = tmp / f"ours_{'x'.join(map(str, hidden))}_{pair}"
     cmd = [str(binary), "train", "--task", str(task), "--out", str(out_dir), "--iterations", str(iterations),
            "--envs", str(NUM_ENVS), "--threads", str(threads)]
     print("  $ " + " ".join(cmd), flush=True)
@@ -238,6 +238,10 @@ def main() -> None:
                          "auto times both first and takes the faster")
     ap.add_argument("--threads", type=int, default=2, help="threads for torch, mujoco.rollout and anybipe")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--pairs", type=int, default=1,
+                    help="runs of each stack per network, rsl_rl and anybipe alternating; with more than one "
+                         "the summary gives the median and range of the pairs' ratios (this VM drifts by "
+                         "about 20 %% from one minute to the next, so a single pair can land anywhere in it)")
     ap.add_argument("--binary", type=Path, default=REPO / "target/release/anybipe")
     ap.add_argument("--wait-minutes", type=float, default=40.0,
                     help="wait this long for another `anybipe train` to finish before timing")
@@ -270,11 +274,14 @@ def main() -> None:
     rows = []
     for net in nets:
         hidden = NETWORKS[net]
-        print(f"\n== network {net} {hidden}: rsl_rl, 1 warm-up + {args.iterations} iterations", flush=True)
-        r = run_rsl_rl(hidden, args.iterations, stepping, args.threads, args.seed)
-        print(f"== network {net} {hidden}: anybipe, {args.iterations} iterations", flush=True)
-        o = run_ours(hidden, args.iterations, args.threads, args.binary, tmp)
-        rows.append((net, hidden, r, o))
+        for pair in range(args.pairs):
+            print(f"\n== network {net} {hidden}, pair {pair + 1}/{args.pairs}: rsl_rl, 1 warm-up + "
+                  f"{args.iterations} iterations", flush=True)
+            r = run_rsl_rl(hidden, args.iterations, stepping, args.threads, args.seed)
+            print(f"== network {net} {hidden}, pair {pair + 1}/{args.pairs}: anybipe, {args.iterations} iterations",
+                  flush=True)
+            o = run_ours(hidden, args.iterations, args.threads, args.binary, tmp, pair)
+            rows.append((net, hidden, r, o))
 
     print(f"\nload after: {load_avg()}")
     print(f"\n{NUM_ENVS} envs x {STEPS_PER_ENV} steps per iteration, {args.iterations} timed iterations; "
@@ -299,6 +306,17 @@ def main() -> None:
         rsl_it = NUM_ENVS * STEPS_PER_ENV / r["median_steps_per_s"]
         print(f"  {'x'.join(map(str, hidden)):<16} physics only {rsl_it / o['physics_s']:5.2f}x   "
               f"physics + learning {rsl_it / (o['physics_s'] + o['learning_s']):5.2f}x")
+    if args.pairs > 1:
+        print(f"\nOver the {args.pairs} pairs of each network (medians; ratios are per pair):")
+        for net in nets:
+            mine = [(r, o) for n, _, r, o in rows if n == net]
+            ratios = sorted(o["steps_per_s"] / r["steps_per_s"] for r, o in mine)
+            bounds = [NUM_ENVS * STEPS_PER_ENV / r["median_steps_per_s"] / (o["physics_s"] + o["learning_s"])
+                      for r, o in mine]
+            print(f"  {'x'.join(map(str, NETWORKS[net])):<16} rsl_rl {statistics.median(r['steps_per_s'] for r, _ in mine):7.0f}"
+                  f"  anybipe {statistics.median(o['steps_per_s'] for _, o in mine):7.0f} env-steps/s"
+                  f"  ratio median {statistics.median(ratios):.2f}x (range {ratios[0]:.2f}-{ratios[-1]:.2f})"
+                  f"  bound physics + learning {statistics.median(bounds):.2f}x")
 
 
 if __name__ == "__main__":
