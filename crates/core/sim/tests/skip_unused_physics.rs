@@ -1,6 +1,6 @@
 //! `model::skip_unused_physics` may only make the step cheaper: every shipped robot, stepped with
-//! and without it through standing, swinging legs, pushes and falls, follows the same trajectory
-//! to the last bit.
+//! and without it through a fall, swinging legs and pushes, follows the same trajectory to the
+//! last bit.
 mod common;
 
 use anybipe_sim::model::skip_unused_physics;
@@ -9,9 +9,10 @@ use anybipe_sim::{RobotModel, TaskConfig, Terrain};
 use common::*;
 use mujoco_rs::prelude::*;
 
-/// Steps `data` with a PD towards the default pose plus a per-joint sine (amplitude growing over
-/// the run, so the robot first stands, then swings its legs hard and falls), pushing the base now
-/// and then. The same `rng` seed drives both models, so their inputs only differ if their states do.
+/// Drives `data` with a PD towards the default pose plus a per-joint sine whose amplitude grows over
+/// the run (the robots fall within the first second and then thrash on the ground, many geoms in
+/// contact), pushing the base now and then. The same `rng` seed drives both models, so their
+/// inputs only differ if their states do.
 fn drive(robot: &RobotModel, data: &mut MjData<&MjModel>, step: usize, rng: &mut Rng) {
     let amplitude = 0.0005 * step as f64;
     for (i, j) in robot.joints.iter().enumerate() {
