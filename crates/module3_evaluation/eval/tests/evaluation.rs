@@ -28,7 +28,6 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-/// A task file with extra TOML appended (read as if it were the shipped file).
 /// The shipped task `name` with the tables of `extra` merged in, key by key (so `extra` may set
 /// keys of a section the task file already has).
 fn task(name: &str, extra: &str) -> (TaskConfig, RobotConfig) {
