@@ -50,6 +50,10 @@ pub struct CandidateRecord {
     /// SA in the twin go to a robot).
     #[serde(default)]
     pub reality: Option<String>,
+    /// How its policy moved in the twin (tracked against commanded forward velocity, survival),
+    /// when it was evaluated: a policy that passes SA but stands still is not the best.
+    #[serde(default)]
+    pub gait: Option<anybipe_eval::Gait>,
 }
 
 /// One iteration's record.
@@ -83,6 +87,28 @@ pub struct Best {
     pub score: f64,
     pub policy: PathBuf,
     pub reward: PathBuf,
+}
+
+/// The best of the evaluated candidates `top` (in score order) that passed SA's base level: one
+/// that walks in the twin before one that stands (a safe policy that stands still is useless, and
+/// as pi_ref it teaches the next iteration to stand), then by score.
+pub fn choose_best_safe(
+    top: &[String],
+    records: &BTreeMap<String, CandidateRecord>,
+) -> Option<String> {
+    let safe: Vec<&String> = top
+        .iter()
+        .filter(|n| {
+            records
+                .get(*n)
+                .is_some_and(|r| matches!(r.light.as_deref(), Some("green") | Some("yellow")))
+        })
+        .collect();
+    let walks = |n: &&&String| records[**n].gait.is_some_and(|g| g.walks());
+    safe.iter()
+        .find(walks)
+        .or(safe.first())
+        .map(|n| (*n).clone())
 }
 
 /// Name of the manifest file.
@@ -234,6 +260,7 @@ impl<'a> Runner<'a> {
             time_limit: Some(Duration::from_secs(self.cfg.time_limit_s)),
             log_dir: logs.join(name),
             env: vec![],
+            pass_env: vec![],
         }
     }
 
@@ -562,7 +589,9 @@ impl<'a> Runner<'a> {
                     }
                 }
                 let threads = self.cfg.threads_per_job.max(1);
-                let job = self.job("design", args, threads, &logs);
+                let mut job = self.job("design", args, threads, &logs);
+                // The design stage alone talks to the LLM: it alone gets the key (and a proxy).
+                job.pass_env = anybipe_llm::config::design_env_vars(&self.task);
                 let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "design", None));
                 if !outcome.is_success() {
                     return Err(RunError::Stage {
@@ -593,6 +622,7 @@ impl<'a> Runner<'a> {
                             },
                             light: None,
                             reality: None,
+                            gait: None,
                         },
                     )
                 })
@@ -739,12 +769,14 @@ impl<'a> Runner<'a> {
                 let rec = records.get_mut(name).expect("a candidate of the round");
                 rec.light = light;
                 rec.reality = reality;
+                rec.gait = read_json::<anybipe_eval::Evaluation>(
+                    &eval_dir(name).join(anybipe_eval::evaluation::EVALUATION_FILE),
+                )
+                .ok()
+                .and_then(|e| e.gait());
             }
             let best = scored.first().map(|(n, _)| n.clone());
-            let best_safe = top
-                .iter()
-                .find(|n| matches!(records[*n].light.as_deref(), Some("green") | Some("yellow")))
-                .cloned();
+            let best_safe = choose_best_safe(&top, &records);
             if let Some(b) = &best_safe {
                 let policy = train_dir(b).join("policy.onnx");
                 pi_ref = Some(format!("onnx:{}", s(&policy)));
@@ -761,14 +793,18 @@ impl<'a> Runner<'a> {
             }
             let (sr0, sr1) = round.success_rates();
             (self.observer).event(&format!(
-                "iteration {i}: SR {:.0} % -> {:.0} %, best {} ({}), best passing SA: {}",
+                "iteration {i}: SR {:.0} % -> {:.0} %, best {} ({}), best passing SA: {}{}",
                 100.0 * sr0,
                 100.0 * sr1,
                 best.as_deref().unwrap_or("none"),
                 best.as_ref()
                     .and_then(|b| records[b].score)
                     .map_or("no score".into(), |s| format!("score {s:.3}")),
-                best_safe.as_deref().unwrap_or("none")
+                best_safe.as_deref().unwrap_or("none"),
+                best_safe
+                    .as_ref()
+                    .and_then(|b| records[b].gait)
+                    .map_or(String::new(), |g| format!(" ({})", g.describe()))
             ));
             manifest.iterations.truncate(i);
             manifest.iterations.push(IterationRecord {
@@ -793,5 +829,55 @@ impl<'a> Runner<'a> {
         }
         write_json(&manifest_path, &manifest)?;
         Ok(manifest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(name: &str, light: Option<&str>, forward: Option<f64>) -> CandidateRecord {
+        CandidateRecord {
+            name: name.into(),
+            category: "runnable".into(),
+            trained_to: 100,
+            e_train: Some(0.5),
+            score: Some(0.5),
+            training: "complete".into(),
+            light: light.map(String::from),
+            reality: None,
+            gait: forward.map(|f| anybipe_eval::Gait {
+                forward: f,
+                commanded: 1.0,
+                survived_s: 40.0,
+                planned_s: 40.0,
+                fell: false,
+            }),
+        }
+    }
+
+    #[test]
+    fn the_best_safe_policy_is_one_that_walks_before_one_that_stands() {
+        let records: BTreeMap<String, CandidateRecord> = [
+            record("stands", Some("green"), Some(-0.02)),
+            record("walks", Some("yellow"), Some(0.8)),
+            record("red_walker", Some("red"), Some(0.9)),
+            record("unmeasured", Some("green"), None),
+        ]
+        .into_iter()
+        .map(|r| (r.name.clone(), r))
+        .collect();
+        let top = |names: &[&str]| names.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+        // In score order the standing policy comes first; the walking one is chosen.
+        assert_eq!(
+            choose_best_safe(&top(&["red_walker", "stands", "walks"]), &records).as_deref(),
+            Some("walks")
+        );
+        // Without a walker, the best safe by score (SA still decides what may be deployed).
+        assert_eq!(
+            choose_best_safe(&top(&["red_walker", "stands", "unmeasured"]), &records).as_deref(),
+            Some("stands")
+        );
+        assert_eq!(choose_best_safe(&top(&["red_walker"]), &records), None);
     }
 }

@@ -24,6 +24,10 @@ pub struct Job {
     pub log_dir: PathBuf,
     /// Extra environment variables.
     pub env: Vec<(String, String)>,
+    /// Variables passed through from the loop's own environment by name, besides
+    /// [`anybipe_candidates::environment::KEPT`] (the design stage's LLM key): a job starts from
+    /// a cleared environment, so a training that runs a candidate's code never sees a key.
+    pub pass_env: Vec<String>,
 }
 
 /// Handle of a submitted job.
@@ -211,7 +215,10 @@ fn log_file(dir: &Path, name: &str) -> Result<std::fs::File, String> {
 fn spawn(job: &Job, device: Option<&str>) -> Result<Child, String> {
     std::fs::create_dir_all(&job.log_dir).map_err(|e| format!("{}: {e}", job.log_dir.display()))?;
     let mut cmd = Command::new(&job.program);
+    let pass: Vec<&str> = job.pass_env.iter().map(String::as_str).collect();
     cmd.args(&job.args)
+        .env_clear()
+        .envs(anybipe_candidates::environment::kept(&pass))
         .stdin(Stdio::null())
         .stdout(log_file(&job.log_dir, "stdout.log")?)
         .stderr(log_file(&job.log_dir, "stderr.log")?)

@@ -22,6 +22,7 @@ fn sh(name: &str, script: &str, threads: usize, logs: &Path) -> Job {
         time_limit: Some(Duration::from_secs(20)),
         log_dir: logs.join(name),
         env: vec![],
+        pass_env: vec![],
     }
 }
 
@@ -154,4 +155,47 @@ fn wait_returns_busy_while_a_job_runs_and_names_what_runs() {
     let names: Vec<String> = drain(&mut s).into_iter().map(|d| d.name).collect();
     assert_eq!(names, ["slow", "next"]);
     assert_eq!(s.wait(Duration::from_millis(10)), Wait::Idle);
+}
+
+#[test]
+fn a_job_starts_from_a_cleared_environment_with_only_kept_and_passed_variables() {
+    let d = dir("environment");
+    let mut s = LocalProcesses::new(1, vec![]);
+    // cargo gives this test process CARGO_* variables: none is kept, one is passed by name.
+    assert!(std::env::var_os("CARGO_PKG_NAME").is_some());
+    let mut j = sh("env", "env", 1, &d);
+    j.pass_env = vec!["CARGO_MANIFEST_DIR".into()];
+    j.env = vec![("ANYBIPE_EXTRA".into(), "1".into())];
+    s.submit(j);
+    let done = drain(&mut s);
+    assert_eq!(done[0].outcome, Outcome::Finished);
+    let text = std::fs::read_to_string(d.join("env/stdout.log")).unwrap();
+    let names: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.split_once('=').map(|(k, _)| k))
+        .collect();
+    let kept = anybipe_candidates::environment::KEPT;
+    for n in &names {
+        assert!(
+            kept.contains(n)
+                || ["CARGO_MANIFEST_DIR", "ANYBIPE_EXTRA", "PWD", "SHLVL", "_"].contains(n),
+            "the job got {n}:\n{text}"
+        );
+    }
+    assert!(names.contains(&"CARGO_MANIFEST_DIR") && names.contains(&"ANYBIPE_EXTRA"));
+    assert!(!names.contains(&"CARGO_PKG_NAME"), "{text}");
+}
+
+#[test]
+fn only_the_design_stage_is_given_llm_keys_and_the_task_names_its_own() {
+    let d = dir("design-env");
+    let task = d.join("task.toml");
+    std::fs::write(&task, "[llm]\napi_key_env = \"LAB_LLM_KEY\"\n").unwrap();
+    let vars = anybipe_llm::config::design_env_vars(&task);
+    assert_eq!(vars, ["OPENAI_API_KEY", "ANTHROPIC_API_KEY", "LAB_LLM_KEY"]);
+    assert!(
+        vars.iter()
+            .all(|v| !anybipe_candidates::environment::KEPT.contains(&v.as_str())),
+        "a key must never be among the variables every stage keeps"
+    );
 }

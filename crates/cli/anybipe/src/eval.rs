@@ -49,9 +49,13 @@ pub struct EvalArgs {
 }
 
 /// The reward and what each of its terms reads.
-fn reward_for(args: &EvalArgs, robot: &str) -> Result<(Arc<dyn RewardFn>, TermReads)> {
+fn reward_for(
+    args: &EvalArgs,
+    task: &TaskConfig,
+    robot: &anybipe_sim::RobotConfig,
+) -> Result<(Arc<dyn RewardFn>, TermReads)> {
     if args.reward == "reference" {
-        let (r, src) = crate::loading::reference_reward(robot)?;
+        let (r, src) = crate::loading::reference_reward(&robot.name)?;
         let reads = anybipe_candidates::reads::fields_read(src)
             .context("the built-in reference reward does not parse")?;
         return Ok((Arc::new(r), reads));
@@ -66,15 +70,38 @@ fn reward_for(args: &EvalArgs, robot: &str) -> Result<(Arc<dyn RewardFn>, TermRe
     let source = std::fs::read_to_string(src)
         .with_context(|| format!("reading --reward {}", src.display()))?;
     let reads = anybipe_candidates::reads::fields_read(&source).unwrap_or_default();
+    // After the sandbox the evaluation still opens the model, the policy, the training run's
+    // reflection and the logs.
+    let mut readable = task.input_paths(robot);
+    readable.extend(args.policy.iter().cloned());
+    readable.extend(
+        args.policy
+            .iter()
+            .filter_map(|p| p.parent().map(Path::to_path_buf)),
+    );
+    readable.extend(args.training.iter().cloned());
+    readable.extend(args.logs.iter().cloned());
+    let readable = readable
+        .into_iter()
+        .map(|p| std::path::absolute(&p).unwrap_or(p))
+        .collect();
     let reward = crate::loading::compile_and_load(
         src,
         &source,
         &args.out.join("reward"),
         &args.out,
+        readable,
         None,
         64,
     )?;
     Ok((reward, reads))
+}
+
+impl EvalArgs {
+    /// The `--reward` argument as given.
+    pub fn reward(&self) -> &str {
+        &self.reward
+    }
 }
 
 /// Runs `anybipe eval`.
@@ -111,7 +138,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let (reward, reads) = reward_for(&args, &robot.name)?;
+    let (reward, reads) = reward_for(&args, &task, &robot)?;
     let policy = match &args.policy {
         Some(p) => Some(OnnxPolicy::load(p)?),
         None => None,

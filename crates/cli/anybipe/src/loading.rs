@@ -6,7 +6,7 @@ use anybipe_candidates::loaded::LoadedReward;
 use anybipe_candidates::sandbox::{self, Policy};
 use anybipe_candidates::{Prepared, prepare};
 use anyhow::{Context, Result, bail};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// The robot's human-engineered reward (`rewards/<robot>.rs`) and its source.
@@ -22,12 +22,14 @@ pub fn reference_reward(robot: &str) -> Result<(anybipe_rewards::FnTerms, &'stat
     }
 }
 
-/// Compiles `source` (read from `src`) into `dir`, sandboxes this process and loads the library.
+/// Compiles `source` (read from `src`) into `dir`, sandboxes this process (writable: `writable`;
+/// readable besides: `readable`, the files the run still opens) and loads the library.
 pub fn compile_and_load(
     src: &Path,
     source: &str,
     dir: &Path,
     writable: &Path,
+    readable: Vec<PathBuf>,
     cpu_limit: Option<u64>,
     memory_limit_gib: u64,
 ) -> Result<Arc<LoadedReward>> {
@@ -51,17 +53,18 @@ pub fn compile_and_load(
     };
     let out = std::path::absolute(writable)
         .with_context(|| format!("resolving {}", writable.display()))?;
+    let writable = vec![out];
     let proof = sandbox::enter(&Policy {
-        writable: vec![out],
+        writable: writable.clone(),
+        readable,
         cpu_seconds: cpu_limit.unwrap_or(u64::MAX),
         address_space: memory_limit_gib.saturating_mul(1 << 30),
         max_file_size: u64::MAX,
         require_single_thread: true,
     })?;
     println!(
-        "sandbox entered (landlock {}; writable: {})",
-        proof.landlock,
-        writable.display()
+        "sandbox entered ({}); environment cleared",
+        proof.describe(&writable)
     );
     Ok(Arc::new(LoadedReward::open(&library, &proof)?))
 }

@@ -1,6 +1,7 @@
 //! The `anybipe` command line.
 mod design;
 mod eval;
+mod export;
 mod live;
 mod loading;
 mod report;
@@ -29,6 +30,9 @@ enum Command {
     /// Train a policy with PPO (rsl_rl defaults) on a task and reward; writes checkpoints,
     /// TensorBoard logs and an ONNX policy to --out.
     Train(train::TrainArgs),
+    /// Export a training checkpoint (model_<it>.ckpt) to the ONNX policy that `train` writes at
+    /// its end (input `obs`, output `actions`, observation normaliser folded in).
+    Export(export::ExportArgs),
     /// One round of LLM reward design on a task: prompts, K candidates from the LLM (or the offline
     /// designer without one), extraction, validation, compilation, smoke check, one repair, SR.
     Design(design::DesignArgs),
@@ -73,11 +77,30 @@ Joint-indexed vectors follow the robot file's `joints` order; foot-indexed ones 
 
 ";
 
+/// Whether the command will load candidate code into this process (`train`/`eval` with a
+/// reward file): such a process must not have a secret in its environment.
+fn loads_candidate_code(command: &Command) -> bool {
+    let file = |reward: &str| reward.ends_with(".rs");
+    match command {
+        Command::Train(a) => file(a.reward()),
+        Command::Eval(a) => file(a.reward()),
+        _ => false,
+    }
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    if loads_candidate_code(&cli.command) {
+        // Restarts with only the kept variables (an LLM key in the user's shell never reaches a
+        // process that runs a reward); returns only when there was nothing to drop.
+        anybipe_candidates::environment::restart_with_kept_env(&[]).map_err(|e| {
+            anyhow::anyhow!("restarting with a cleared environment before loading a reward: {e}")
+        })?;
+    }
     match cli.command {
         Command::Sim(args) => simulate::run(args),
         Command::Train(args) => train::run(args),
+        Command::Export(args) => export::run(args),
         Command::Catalog => {
             print!("{CATALOG_HEADER}{}", anybipe_state::reference_table());
             Ok(())

@@ -38,6 +38,13 @@ pub struct TrainArgs {
     /// Threads (overrides env.threads; 0: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Seed of the env and the networks (overrides env.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Stop as soon as E_train per episode (rolling mean over 100 episodes) reaches this value,
+    /// and print the wall time, iterations and env steps it took (the time-to-walk benchmark).
+    #[arg(long, value_name = "E_TRAIN")]
+    until_success: Option<f32>,
     /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
     #[arg(long)]
     cpu_limit: Option<u64>,
@@ -46,17 +53,26 @@ pub struct TrainArgs {
     memory_limit_gib: u64,
 }
 
-fn reward_for(args: &TrainArgs, task: &TaskConfig, robot: &str) -> Result<Arc<dyn RewardFn>> {
+fn reward_for(
+    args: &TrainArgs,
+    task: &TaskConfig,
+    robot: &anybipe_sim::RobotConfig,
+) -> Result<Arc<dyn RewardFn>> {
     match args.reward.as_str() {
-        "reference" => Ok(Arc::new(crate::loading::reference_reward(robot)?.0)),
-        path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task),
+        "reference" => Ok(Arc::new(crate::loading::reference_reward(&robot.name)?.0)),
+        path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task, robot),
         other => bail!("--reward {other}: give `reference` or a reward source file (*.rs)"),
     }
 }
 
 /// Validates and compiles a reward file into <out>/reward/, enters the sandbox, loads the library
 /// and smoke-checks it. Must run before any thread exists (the sandbox refuses otherwise).
-fn candidate_reward(src: &Path, args: &TrainArgs, task: &TaskConfig) -> Result<Arc<dyn RewardFn>> {
+fn candidate_reward(
+    src: &Path,
+    args: &TrainArgs,
+    task: &TaskConfig,
+    robot: &anybipe_sim::RobotConfig,
+) -> Result<Arc<dyn RewardFn>> {
     let source = std::fs::read_to_string(src)
         .with_context(|| format!("reading --reward {}", src.display()))?;
     if !args.resume
@@ -80,19 +96,29 @@ fn candidate_reward(src: &Path, args: &TrainArgs, task: &TaskConfig) -> Result<A
             kept.display()
         );
     }
+    // After the sandbox the run still opens the model and the reference policy's file.
+    let mut readable = task.input_paths(robot);
+    if let Some(file) = args
+        .reference
+        .as_deref()
+        .and_then(|r| r.split_once(':'))
+        .map(|(_, f)| PathBuf::from(f))
+    {
+        readable.push(std::path::absolute(&file).unwrap_or(file));
+    }
     let reward: Arc<dyn RewardFn> = crate::loading::compile_and_load(
         src,
         &source,
         &dir,
         &args.out,
+        readable,
         args.cpu_limit,
         args.memory_limit_gib,
     )?;
     let mut smoke_task = task.clone();
     smoke_task.env.num_envs = 8;
     smoke_task.env.threads = 1;
-    let robot = anybipe_sim::RobotConfig::load(&task.robot_path())?;
-    let mut env = LocomotionEnv::new(smoke_task, robot)?;
+    let mut env = LocomotionEnv::new(smoke_task, robot.clone())?;
     let report = smoke_check(reward.clone(), &mut env, SmokeSettings::default());
     if !report.category.is_runnable() {
         bail!(
@@ -108,6 +134,13 @@ fn candidate_reward(src: &Path, args: &TrainArgs, task: &TaskConfig) -> Result<A
     Ok(reward)
 }
 
+impl TrainArgs {
+    /// The `--reward` argument as given.
+    pub fn reward(&self) -> &str {
+        &self.reward
+    }
+}
+
 /// Runs `anybipe train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     let path = crate::simulate::resolve(&args.task);
@@ -118,8 +151,18 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(t) = args.threads {
         task.env.threads = t;
     }
+    if let Some(seed) = args.seed {
+        task.env.seed = seed;
+    }
+    if let Some(u) = args.until_success
+        && !(u > 0.0 && u <= 1.0)
+    {
+        bail!("--until-success {u}: E_train per episode lies in (0, 1]");
+    }
+    // Ctrl-C or `timeout` ends the iteration under way, then checkpoints and exports the policy.
+    anybipe_train::stop::install().context("installing the SIGINT/SIGTERM handlers")?;
     let selection = SelectionConfig::from_task(&path, task.selection.as_ref())?;
-    let reward = reward_for(&args, &task, &robot.name)?;
+    let reward = reward_for(&args, &task, &robot)?;
     let mut known = reward.term_names();
     known.extend(
         anybipe_rewards::monitor::NAMES
@@ -139,6 +182,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         resume: args.resume,
         stop_after: None,
         max_iterations: args.iterations,
+        until_success: args.until_success,
     };
     let mut trainer = Trainer::new(
         env,
@@ -202,6 +246,21 @@ pub fn run(args: TrainArgs) -> Result<()> {
             summary.learning_s,
             100.0 * summary.learning_s / total_s
         );
+    }
+    match summary.early_stop {
+        Some(anybipe_train::EarlyStop::Signal(sig)) => println!(
+            "stopped by {} after iteration {}: checkpoint and ONNX policy written",
+            anybipe_train::stop::name(sig),
+            trainer.iteration()
+        ),
+        Some(anybipe_train::EarlyStop::Success { threshold }) => println!(
+            "time to E_train {threshold}: {:.1} s of training (collection + learning), iteration {}, {} env steps (E_train {:.3})",
+            summary.total_seconds,
+            trainer.iteration(),
+            summary.total_steps,
+            l.mean_success
+        ),
+        None => {}
     }
     if let Some(c) = &summary.checkpoint {
         println!("checkpoint: {}", c.display());

@@ -36,6 +36,8 @@ pub struct Toolchain {
     pub rustc: PathBuf,
     /// `rustc -vV`'s commit hash.
     pub commit: String,
+    /// `rustc --print sysroot`: the standard library and the compiler's own libraries.
+    pub sysroot: PathBuf,
 }
 
 impl Toolchain {
@@ -64,14 +66,18 @@ impl Toolchain {
                 PathBuf::from(&proxy).display()
             )));
         }
-        let sysroot = run(&["--print", "sysroot"])?;
-        let real = Path::new(sysroot.trim()).join("bin/rustc");
+        let sysroot = PathBuf::from(run(&["--print", "sysroot"])?.trim());
+        let real = sysroot.join("bin/rustc");
         let rustc = if real.is_file() {
             real
         } else {
             PathBuf::from(proxy)
         };
-        Ok(Self { rustc, commit })
+        Ok(Self {
+            rustc,
+            commit,
+            sysroot,
+        })
     }
 }
 
@@ -239,6 +245,32 @@ pub unsafe extern "C" fn anybipe_reward_last_panic(buf: *mut u8, cap: usize) -> 
     )
 }
 
+/// System folders the compiler and the linker it starts read: programs, libraries, the loader's
+/// configuration. No home folder, no `/etc` beyond the loader's files, no `/proc`.
+const SYSTEM_READ: &[&str] = &[
+    "/usr",
+    "/lib",
+    "/lib64",
+    "/bin",
+    "/etc/ld.so.cache",
+    "/etc/ld.so.conf",
+    "/etc/ld.so.conf.d",
+    "/etc/alternatives",
+];
+
+/// What rustc may touch when it compiles a candidate in `dir`.
+pub fn compiler_rules(tc: &Toolchain, state: &StateLib, dir: &Path) -> crate::sandbox::FileRules {
+    let mut read: Vec<PathBuf> = SYSTEM_READ.iter().map(PathBuf::from).collect();
+    read.extend(crate::sandbox::DEVICES.iter().map(PathBuf::from));
+    read.push(tc.sysroot.clone());
+    read.push(tc.rustc.clone());
+    read.push(state.dir.clone());
+    crate::sandbox::FileRules {
+        read,
+        write: vec![dir.to_path_buf(), PathBuf::from("/dev/null")],
+    }
+}
+
 /// Writes the candidate and its wrapper into `dir` and compiles them to `dir/libreward.so`.
 pub fn compile(
     tc: &Toolchain,
@@ -255,9 +287,13 @@ pub fn compile(
     let _ = std::fs::remove_file(&library);
     let start = Instant::now();
     let mut cmd = Command::new(&tc.rustc);
+    // rustc reads the files `include_str!`/`#[path]` name: it runs with a cleared environment
+    // (PATH finds the linker) and may read only the toolchain, the system's programs and
+    // libraries, the state library and the candidate's folder (also its TMPDIR).
     cmd.current_dir(dir)
         .env_clear()
         .env("PATH", std::env::var_os("PATH").unwrap_or_default())
+        .env("TMPDIR", dir)
         .args([
             "--edition",
             "2021",
@@ -284,6 +320,7 @@ pub fn compile(
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     crate::limits::on_spawn(&mut cmd, RUSTC_TIMEOUT.as_secs(), RUSTC_MEMORY);
+    crate::sandbox::confine_child(&mut cmd, &compiler_rules(tc, state, dir))?;
     let output = crate::limits::run_with_timeout(cmd, RUSTC_TIMEOUT).map_err(io)?;
     let seconds = start.elapsed().as_secs_f64();
     let stderr = String::from_utf8_lossy(&output.stderr).into_owned();

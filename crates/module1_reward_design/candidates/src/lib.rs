@@ -9,6 +9,7 @@
 //! [`pipeline::check_batch`] runs K candidates through all of it, in parallel.
 pub mod compile;
 pub mod diagnostics;
+pub mod environment;
 mod error;
 pub mod feedback;
 pub mod limits;

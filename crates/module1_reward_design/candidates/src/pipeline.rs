@@ -42,6 +42,11 @@ pub struct BatchOptions {
     pub wall_seconds: u64,
     /// Address-space limit of a smoke worker (bytes).
     pub address_space: u64,
+    /// Test hook: send every candidate past the validator (its terms are its top-level `pub fn`s),
+    /// so that tests can show the sandbox alone stops what the validator would have refused.
+    /// Exists only with the `test-hooks` feature, which no shipped build enables.
+    #[cfg(feature = "test-hooks")]
+    pub skip_validation: bool,
 }
 
 impl BatchOptions {
@@ -56,6 +61,8 @@ impl BatchOptions {
             cpu_seconds: 20,
             wall_seconds: 60,
             address_space: 2 << 30,
+            #[cfg(feature = "test-hooks")]
+            skip_validation: false,
         }
     }
 }
@@ -162,6 +169,18 @@ pub fn parallel_map<T: Sync, R: Send>(
         .collect()
 }
 
+/// The validator's verdict (or, under the test hook, only the terms).
+fn checked(
+    source: &str,
+    #[allow(unused_variables)] opts: &BatchOptions,
+) -> Result<crate::validate::Validated, crate::validate::Rejected> {
+    #[cfg(feature = "test-hooks")]
+    if opts.skip_validation {
+        return crate::validate::terms_unchecked(source);
+    }
+    validate(source, &anybipe_rewards::monitor::is_reserved)
+}
+
 /// Checks a batch of candidates. Errors only for the operator's problems (no compiler, no sandbox,
 /// unwritable folder); each candidate's own faults land in its report.
 pub fn check_batch(
@@ -186,11 +205,10 @@ pub fn check_batch(
         .zip(&names)
         .map(|(input, name)| {
             let dir = opts.out.join(name);
-            let (category, terms, feedback) =
-                match validate(&input.source, &anybipe_rewards::monitor::is_reserved) {
-                    Ok(v) => (Category::Runnable, v.terms, String::new()),
-                    Err(r) => (r.category, Vec::new(), r.feedback()),
-                };
+            let (category, terms, feedback) = match checked(&input.source, opts) {
+                Ok(v) => (Category::Runnable, v.terms, String::new()),
+                Err(r) => (r.category, Vec::new(), r.feedback()),
+            };
             CandidateReport {
                 name: name.clone(),
                 dir,

@@ -1,16 +1,27 @@
 //! The worker's self-restriction, entered before any untrusted library is loaded: resource limits
-//! (CPU time, address space, file size, no core files), landlock (the whole file system read-only
-//! except the worker's own folder) and seccomp (no sockets, no new processes, no signals to others,
+//! (CPU time, address space, file size, no core files), landlock (nothing readable but the
+//! policy's inputs, the files this process has already mapped and a few devices; nothing writable
+//! but the worker's own folder) and seccomp (no sockets, no new processes, no signals to others,
 //! no namespaces, no io_uring). The only way to a [`Sandboxed`] token is [`enter`], and loading a
-//! candidate needs one.
+//! candidate needs one. [`confine_child`] puts the same file rules on a child process (the
+//! compiler, which `include_str!` would otherwise let read any file). Entering also empties the
+//! process's environment ([`crate::environment`]).
 use crate::error::CandidateError;
 use std::path::PathBuf;
+use std::process::Command;
+
+/// Devices any process may need: reading `/dev/null`, random bytes.
+pub const DEVICES: &[&str] = &["/dev/null", "/dev/urandom", "/dev/zero"];
 
 /// What the sandbox allows.
 #[derive(Debug, Clone)]
 pub struct Policy {
-    /// Folders that stay writable (the worker's output folder).
+    /// Folders that stay writable (the worker's output folder); they are readable too.
     pub writable: Vec<PathBuf>,
+    /// Files and folders that stay readable: the inputs the process still has to open (task,
+    /// robot, model, policy). Everything else is unreadable, except the files the process has
+    /// already mapped (its own binary and shared libraries) and [`DEVICES`].
+    pub readable: Vec<PathBuf>,
     /// CPU-time limit of the whole process (s); SIGXCPU ends it.
     pub cpu_seconds: u64,
     /// Address-space limit (bytes).
@@ -28,6 +39,69 @@ pub struct Policy {
 pub struct Sandboxed {
     /// Landlock's verdict: `fully enforced` or `partially enforced` (older kernels).
     pub landlock: String,
+    /// Everything left readable, in the order the rules were added: the policy's writable and
+    /// readable paths, the mapped files, the devices.
+    pub readable: Vec<PathBuf>,
+}
+
+impl Sandboxed {
+    /// One line for the operator: what the process can still read and write.
+    pub fn describe(&self, writable: &[PathBuf]) -> String {
+        let mapped = self
+            .readable
+            .iter()
+            .filter(|p| !writable.contains(p))
+            .count();
+        format!(
+            "landlock {}; writable: {}; readable besides: {} paths (inputs, mapped libraries, {})",
+            self.landlock,
+            writable
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            mapped,
+            DEVICES.join(", ")
+        )
+    }
+}
+
+/// The files this process has mapped (its binary, its shared libraries): already in memory, so
+/// reading them again discloses nothing, and the dynamic loader may reopen them.
+pub fn mapped_files() -> Vec<PathBuf> {
+    let Ok(maps) = std::fs::read_to_string("/proc/self/maps") else {
+        return Vec::new();
+    };
+    let mut files: Vec<PathBuf> = Vec::new();
+    for line in maps.lines() {
+        // address perms offset dev inode path
+        let Some(path) = line.split_whitespace().nth(5) else {
+            continue;
+        };
+        if path.starts_with('/') && !line.ends_with("(deleted)") {
+            let p = PathBuf::from(path);
+            if !files.contains(&p) {
+                files.push(p);
+            }
+        }
+    }
+    files
+}
+
+/// Rules of a process that runs code it does not trust: what it may read and write.
+#[derive(Debug, Clone, Default)]
+pub struct FileRules {
+    /// Readable (files or folders, with everything beneath).
+    pub read: Vec<PathBuf>,
+    /// Readable and writable.
+    pub write: Vec<PathBuf>,
+}
+
+/// Puts `rules` on a child before it runs: landlock, entered between fork and exec, so the
+/// program (and everything it starts) can open nothing else. The rule set is built here, in the
+/// parent; the child only makes two system calls. Fails closed where landlock is missing.
+pub fn confine_child(cmd: &mut Command, rules: &FileRules) -> Result<(), CandidateError> {
+    imp::confine_child(cmd, rules)
 }
 
 /// Restricts the calling process for good. On systems other than Linux this is an error that says
@@ -39,10 +113,12 @@ pub fn enter(policy: &Policy) -> Result<Sandboxed, CandidateError> {
 #[cfg(not(target_os = "linux"))]
 mod imp {
     use super::*;
+    const NONE: &str = "there is no sandbox on this system (landlock and seccomp are Linux only): reward candidates can only be run on Linux";
     pub fn enter(_policy: &Policy) -> Result<Sandboxed, CandidateError> {
-        Err(CandidateError::Sandbox(
-            "there is no sandbox on this system (landlock and seccomp are Linux only): reward candidates can only be run on Linux".into(),
-        ))
+        Err(CandidateError::Sandbox(NONE.into()))
+    }
+    pub fn confine_child(_cmd: &mut Command, _rules: &FileRules) -> Result<(), CandidateError> {
+        Err(CandidateError::Sandbox(NONE.into()))
     }
 }
 
@@ -99,26 +175,65 @@ mod imp {
         if unsafe { libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) } != 0 {
             return Err(err("no_new_privs", std::io::Error::last_os_error()));
         }
-        let landlock = restrict_files(policy)?;
+        // SAFETY: with `require_single_thread` there is no other thread; without it (test
+        // harnesses) the caller runs no other thread that touches the environment.
+        unsafe { crate::environment::clear_all() };
+        let mut read = policy.readable.clone();
+        read.extend(mapped_files());
+        read.extend(DEVICES.iter().map(PathBuf::from));
+        let rules = FileRules {
+            read,
+            write: policy.writable.clone(),
+        };
+        let status = ruleset(&rules)?
+            .restrict_self()
+            .map_err(|e| err("landlock", e))?;
+        let landlock = verdict(status.ruleset)?;
         restrict_syscalls()?;
-        Ok(Sandboxed { landlock })
+        let mut readable = rules.write;
+        readable.extend(rules.read);
+        Ok(Sandboxed { landlock, readable })
     }
 
-    fn restrict_files(policy: &Policy) -> Result<String, CandidateError> {
+    /// A landlock rule set that handles every file access: `read` may be read (and executed),
+    /// `write` read and written, nothing else touched. Paths that do not exist are left out.
+    fn ruleset(rules: &FileRules) -> Result<landlock::RulesetCreated, CandidateError> {
         let abi = ABI::V3;
-        let status = Ruleset::default()
+        Ruleset::default()
             .handle_access(AccessFs::from_all(abi))
             .and_then(|r| r.create())
-            .and_then(|r| r.add_rules(path_beneath_rules(["/"], AccessFs::from_read(abi))))
-            .and_then(|r| {
-                r.add_rules(path_beneath_rules(
-                    &policy.writable,
-                    AccessFs::from_all(abi),
-                ))
-            })
-            .and_then(|r| r.restrict_self())
-            .map_err(|e| err("landlock", e))?;
-        match status.ruleset {
+            .and_then(|r| r.add_rules(path_beneath_rules(&rules.read, AccessFs::from_read(abi))))
+            .and_then(|r| r.add_rules(path_beneath_rules(&rules.write, AccessFs::from_all(abi))))
+            .map_err(|e| err("landlock", e))
+    }
+
+    pub fn confine_child(cmd: &mut Command, rules: &FileRules) -> Result<(), CandidateError> {
+        use std::os::fd::AsRawFd;
+        use std::os::unix::process::CommandExt;
+        let fd: Option<std::os::fd::OwnedFd> = ruleset(rules)?.into();
+        let fd = fd.ok_or_else(|| {
+            CandidateError::Sandbox(
+                "landlock is not available on this kernel (needs Linux 5.13+ with landlock enabled); refusing to compile untrusted code".into(),
+            )
+        })?;
+        // SAFETY: the closure runs between fork and exec and makes only two system calls (prctl
+        // and landlock_restrict_self) on a descriptor the closure owns; no allocation, no lock.
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                if libc::syscall(libc::SYS_landlock_restrict_self, fd.as_raw_fd(), 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        Ok(())
+    }
+
+    fn verdict(status: RulesetStatus) -> Result<String, CandidateError> {
+        match status {
             RulesetStatus::FullyEnforced => Ok("fully enforced".into()),
             RulesetStatus::PartiallyEnforced => Ok("partially enforced".into()),
             RulesetStatus::NotEnforced => Err(CandidateError::Sandbox(

@@ -4,7 +4,8 @@
 use crate::feedback::{Category, Located};
 use proc_macro2::Span;
 use quote::ToTokens;
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
+use syn::ext::IdentExt;
 use syn::punctuated::Punctuated;
 use syn::spanned::Spanned;
 use syn::visit::{self, Visit};
@@ -119,6 +120,18 @@ const STD_MODULES: &[&str] = &[
 ];
 /// Functions of `std::mem` a reward may use (the rest can forget, zero or transmute).
 const MEM_FNS: &[&str] = &["swap", "replace", "take"];
+/// Names that reach a crate's root. A `use` may not bind one of them, nor bind any name to one of
+/// them (`use std as s;` would make `s::fs` invisible to the allow-list).
+const CRATE_ROOTS: &[&str] = &[
+    "std",
+    "core",
+    "alloc",
+    "anybipe_state",
+    "proc_macro",
+    "test",
+];
+/// Longest chain of aliases followed (`use a as b; use b::c as d; ...`).
+const MAX_ALIAS_DEPTH: usize = 8;
 /// Attributes that change linking or symbol export, named apart in the message.
 const LINKING: &[&str] = &[
     "no_mangle",
@@ -203,6 +216,27 @@ pub fn validate(source: &str, reserved: &dyn Fn(&str) -> bool) -> Result<Validat
     Ok(Validated { terms })
 }
 
+/// The terms of a candidate that parses, without any check (the test hook of
+/// `BatchOptions::skip_validation`).
+#[cfg(feature = "test-hooks")]
+pub fn terms_unchecked(source: &str) -> Result<Validated, Rejected> {
+    let file = syn::parse_file(source).map_err(|e| Rejected {
+        category: Category::Syntax,
+        problems: vec![locate(e.span(), format!("syntax error: {e}"))],
+    })?;
+    let terms = file
+        .items
+        .iter()
+        .filter_map(|i| match i {
+            syn::Item::Fn(f) if matches!(f.vis, syn::Visibility::Public(_)) => {
+                Some(f.sig.ident.to_string())
+            }
+            _ => None,
+        })
+        .collect();
+    Ok(Validated { terms })
+}
+
 /// Where a lexer failure most likely is: the first backtick, or the first unclosed or unmatched
 /// delimiter (strings and comments are skipped roughly). `None` when delimiters balance.
 fn first_unbalanced(source: &str) -> Option<(usize, usize)> {
@@ -260,6 +294,83 @@ struct Checker {
     problems: Vec<(Category, Located)>,
     /// Names the file defines or imports: allowed as path roots.
     local: HashSet<String>,
+    /// Every name a `use` or a `type` binds anywhere in the file (inner blocks included), with the
+    /// paths it may stand for: a path that starts with one is checked as the path it expands to.
+    aliases: HashMap<String, Vec<Vec<String>>>,
+}
+
+/// A path segment's name without the raw-identifier prefix (`r#std` is `std`).
+fn name(ident: &syn::Ident) -> String {
+    ident.unraw().to_string()
+}
+
+/// Collects the names that `use` declarations and `type` aliases bind, wherever they stand.
+#[derive(Default)]
+struct AliasCollector {
+    aliases: HashMap<String, Vec<Vec<String>>>,
+}
+
+impl AliasCollector {
+    fn add(&mut self, bound: String, target: Vec<String>) {
+        let targets = self.aliases.entry(bound).or_default();
+        if !targets.contains(&target) {
+            targets.push(target);
+        }
+    }
+
+    fn collect_use(&mut self, tree: &syn::UseTree, prefix: &mut Vec<String>) {
+        match tree {
+            syn::UseTree::Path(p) => {
+                prefix.push(name(&p.ident));
+                self.collect_use(&p.tree, prefix);
+                prefix.pop();
+            }
+            syn::UseTree::Name(n) => {
+                let (target, bound) = use_target(prefix, &n.ident);
+                if let Some(bound) = bound.or_else(|| target.last().cloned()) {
+                    self.add(bound, target);
+                }
+            }
+            syn::UseTree::Rename(r) => {
+                let (target, _) = use_target(prefix, &r.ident);
+                self.add(name(&r.rename), target);
+            }
+            syn::UseTree::Glob(_) => {}
+            syn::UseTree::Group(g) => {
+                for t in &g.items {
+                    self.collect_use(t, prefix);
+                }
+            }
+        }
+    }
+}
+
+/// The path a `use` leaf names (`self` in a group names the group's prefix) and, for a plain
+/// `self`, the name it binds (the prefix's last segment).
+fn use_target(prefix: &[String], ident: &syn::Ident) -> (Vec<String>, Option<String>) {
+    let leaf = name(ident);
+    let mut target = prefix.to_vec();
+    if leaf == "self" && !prefix.is_empty() {
+        (target, prefix.last().cloned())
+    } else {
+        target.push(leaf);
+        (target, None)
+    }
+}
+
+impl<'ast> Visit<'ast> for AliasCollector {
+    fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
+        self.collect_use(&u.tree, &mut Vec::new());
+    }
+
+    fn visit_item_type(&mut self, t: &'ast syn::ItemType) {
+        if let syn::Type::Path(p) = &*t.ty
+            && p.qself.is_none()
+        {
+            self.add(name(&t.ident), path_segments(&p.path));
+        }
+        visit::visit_item_type(self, t);
+    }
 }
 
 impl Checker {
@@ -277,12 +388,15 @@ impl Checker {
                 _ => None,
             };
             if let Some(ident) = ident {
-                local.insert(ident.to_string());
+                local.insert(name(ident));
             }
         }
+        let mut collector = AliasCollector::default();
+        collector.visit_file(file);
         Self {
             problems: Vec::new(),
             local,
+            aliases: collector.aliases,
         }
     }
 
@@ -290,9 +404,57 @@ impl Checker {
         self.problems.push((category, locate(span, message.into())));
     }
 
-    /// Checks one path given as its segments (`::` joined in messages).
+    /// Checks one path given as its segments (`::` joined in messages). A path that starts with a
+    /// name a `use` or `type` binds is checked as every path it can expand to, so no alias hides
+    /// a forbidden module.
     fn check_segments(&mut self, span: Span, segs: &[String], leading_colon: bool) {
-        let shown = segs.join("::");
+        self.check_expanded(span, segs, leading_colon, segs, 0);
+    }
+
+    fn check_expanded(
+        &mut self,
+        span: Span,
+        segs: &[String],
+        leading_colon: bool,
+        written: &[String],
+        depth: usize,
+    ) {
+        // `self::x::y` in this file is `x::y`.
+        if !leading_colon && segs.len() >= 2 && segs[0] == "self" {
+            return self.check_expanded(span, &segs[1..], false, written, depth);
+        }
+        if !leading_colon
+            && segs.len() >= 2
+            && let Some(targets) = self.aliases.get(&segs[0]).cloned()
+            && !targets.iter().all(|t| t.len() == 1 && t[0] == segs[0])
+        {
+            if depth >= MAX_ALIAS_DEPTH {
+                self.reject(
+                    Category::Forbidden,
+                    span,
+                    format!(
+                        "path `{}`: its aliases nest more than {MAX_ALIAS_DEPTH} deep; import what you use by its full path",
+                        written.join("::")
+                    ),
+                );
+                return;
+            }
+            for target in targets
+                .iter()
+                .filter(|t| !(t.len() == 1 && t[0] == segs[0]))
+            {
+                let mut expanded = target.clone();
+                expanded.extend_from_slice(&segs[1..]);
+                self.check_expanded(span, &expanded, false, written, depth + 1);
+            }
+            return;
+        }
+        let shown = if segs == written {
+            segs.join("::")
+        } else {
+            format!("{}` (that is, `{}", written.join("::"), segs.join("::"))
+        };
+        let shown = shown.as_str();
         let Some(first) = segs.first() else { return };
         if leading_colon || first == "crate" || first == "super" {
             self.reject(
@@ -341,24 +503,23 @@ impl Checker {
     fn check_use(&mut self, tree: &syn::UseTree, prefix: &mut Vec<String>, leading: bool) {
         match tree {
             syn::UseTree::Path(p) => {
-                prefix.push(p.ident.to_string());
+                prefix.push(name(&p.ident));
                 self.check_use(&p.tree, prefix, leading);
                 prefix.pop();
             }
             syn::UseTree::Name(n) => {
-                let mut segs = prefix.clone();
-                let name = n.ident.to_string();
-                if name != "self" {
-                    segs.push(name.clone());
-                }
+                let (segs, bound) = use_target(prefix, &n.ident);
+                let bound = bound.or_else(|| segs.last().cloned()).unwrap_or_default();
+                self.check_binding(n.span(), &segs, &bound, leading);
                 self.check_full_use(n.span(), &segs, leading);
-                self.local.insert(segs.last().cloned().unwrap_or(name));
+                self.local.insert(bound);
             }
             syn::UseTree::Rename(r) => {
-                let mut segs = prefix.clone();
-                segs.push(r.ident.to_string());
+                let (segs, _) = use_target(prefix, &r.ident);
+                let bound = name(&r.rename);
+                self.check_binding(r.span(), &segs, &bound, leading);
                 self.check_full_use(r.span(), &segs, leading);
-                self.local.insert(r.rename.to_string());
+                self.local.insert(bound);
             }
             syn::UseTree::Glob(g) => {
                 let mut segs = prefix.clone();
@@ -381,6 +542,26 @@ impl Checker {
                     self.check_use(t, prefix, leading);
                 }
             }
+        }
+    }
+
+    /// Refuses a `use` that gives a crate root a second name (`use std as s;`,
+    /// `use std::{self as y};`) or binds a crate root's name to something else: either would
+    /// let a path dodge the allow-list, and a reward never needs one.
+    fn check_binding(&mut self, span: Span, target: &[String], bound: &str, leading: bool) {
+        let shown = format!("{}{}", if leading { "::" } else { "" }, target.join("::"));
+        if target.len() == 1 && CRATE_ROOTS.contains(&target[0].as_str()) {
+            self.reject(
+                Category::Forbidden,
+                span,
+                format!("`use {shown}` (bound as `{bound}`) is not allowed: a crate may not be imported or renamed; write `std::f32::...` in full, or import the items you need"),
+            );
+        } else if CRATE_ROOTS.contains(&bound) {
+            self.reject(
+                Category::Forbidden,
+                span,
+                format!("`use {shown}` binds the name `{bound}`, which belongs to a crate; choose another name"),
+            );
         }
     }
 
@@ -550,7 +731,7 @@ fn signature_problem(sig: &syn::Signature) -> Option<&'static str> {
 }
 
 fn path_segments(path: &syn::Path) -> Vec<String> {
-    path.segments.iter().map(|s| s.ident.to_string()).collect()
+    path.segments.iter().map(|s| name(&s.ident)).collect()
 }
 
 impl<'ast> Visit<'ast> for Checker {
@@ -588,6 +769,21 @@ impl<'ast> Visit<'ast> for Checker {
                     "attribute `#[{name}]` is not allowed (allowed: {})",
                     ATTRIBUTES.join(", ")
                 ),
+            );
+            return;
+        }
+        // `#[doc = include_str!("/etc/passwd")]` would have rustc read a file: an attribute's
+        // value is a literal, and its arguments call no macro.
+        let value_ok = match &attr.meta {
+            syn::Meta::Path(_) => true,
+            syn::Meta::NameValue(nv) => matches!(nv.value, syn::Expr::Lit(_)),
+            syn::Meta::List(l) => !has_macro_call(l.tokens.clone()),
+        };
+        if !value_ok {
+            self.reject(
+                Category::Forbidden,
+                attr.span(),
+                format!("attribute `#[{name}]` must hold literals only (no macro, no expression)"),
             );
             return;
         }
@@ -732,7 +928,7 @@ impl<'ast> Visit<'ast> for Checker {
 
     fn visit_generics(&mut self, g: &'ast syn::Generics) {
         for p in g.type_params() {
-            self.local.insert(p.ident.to_string());
+            self.local.insert(name(&p.ident));
         }
         visit::visit_generics(self, g);
     }
@@ -745,6 +941,15 @@ impl<'ast> Visit<'ast> for Checker {
         );
         visit::visit_qself(self, q);
     }
+}
+
+/// Whether a token stream holds `name!` anywhere (nested groups included).
+fn has_macro_call(tokens: proc_macro2::TokenStream) -> bool {
+    tokens.into_iter().any(|t| match t {
+        proc_macro2::TokenTree::Punct(p) => p.as_char() == '!',
+        proc_macro2::TokenTree::Group(g) => has_macro_call(g.stream()),
+        _ => false,
+    })
 }
 
 fn item_attrs(item: &syn::Item) -> &[syn::Attribute] {

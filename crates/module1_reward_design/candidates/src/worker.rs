@@ -72,15 +72,18 @@ pub fn run(job_path: &Path) -> Result<(), CandidateError> {
         path: job_path.to_path_buf(),
         message: e.to_string(),
     })?;
+    // The task and robot files are read before the sandbox; after it, only the model's folder
+    // (the env compiles the MJCF there) and the candidate's own folder.
+    let (mut task, robot) = TaskConfig::load(&job.task)?;
     let proof = sandbox::enter(&Policy {
         writable: vec![job.dir.clone()],
+        readable: vec![job.library.clone(), robot.model_dir()],
         cpu_seconds: job.cpu_seconds,
         address_space: job.address_space,
         max_file_size: 64 << 20,
         require_single_thread: true,
     })?;
     std::env::set_current_dir(&job.dir).map_err(|e| CandidateError::io(&job.dir, e))?;
-    let (mut task, robot) = TaskConfig::load(&job.task)?;
     task.env.num_envs = job.smoke.envs;
     task.env.threads = 1;
     task.env.seed = job.smoke.seed;
@@ -119,9 +122,11 @@ pub fn smoke_in_worker(
     let json = serde_json::to_vec_pretty(job).expect("job serialises");
     write_atomic(&job_path, &json).map_err(|e| CandidateError::io(&job_path, e))?;
     let mut cmd = Command::new(&worker.program);
+    // The worker needs no variable at all: it starts with an empty environment.
     cmd.args(&worker.args)
         .arg(&job_path)
         .current_dir(&job.dir)
+        .env_clear()
         .env("RUST_BACKTRACE", "0")
         .stdin(Stdio::null())
         .stdout(Stdio::null())

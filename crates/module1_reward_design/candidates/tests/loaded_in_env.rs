@@ -104,6 +104,7 @@ fn compiled_candidate_in_a_sandboxed_env() {
         .collect::<Vec<_>>();
     let proof = sandbox::enter(&Policy {
         writable: vec![root.clone()],
+        readable: vec![repo.join("tasks"), repo.join("robots")],
         cpu_seconds: 120,
         address_space: 8 << 30,
         max_file_size: 1 << 30,

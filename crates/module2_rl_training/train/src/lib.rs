@@ -10,10 +10,11 @@ pub mod onnx;
 pub mod ppo;
 pub mod progress;
 pub mod reference;
+pub mod stop;
 pub mod tensorboard;
 pub mod tensorboard_read;
 pub mod trainer;
 
 pub use config::TrainConfig;
 pub use error::TrainError;
-pub use trainer::{IterationLog, Summary, TrainOptions, Trainer};
+pub use trainer::{EarlyStop, IterationLog, Summary, TrainOptions, Trainer};

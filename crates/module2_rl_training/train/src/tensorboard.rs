@@ -188,14 +188,18 @@ fn wall_time() -> f64 {
         .unwrap_or(0.0)
 }
 
-/// The host name for the file name, restricted to `[A-Za-z0-9._-]`.
+/// The host name for the file name, restricted to `[A-Za-z0-9._-]`. Asked of the kernel
+/// (`gethostname`), not read from `/proc` or `/etc`: a sandboxed run can read neither.
 fn hostname() -> String {
-    let raw = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
-        .ok()
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .or_else(|| std::env::var("COMPUTERNAME").ok())
-        .unwrap_or_default();
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname writes at most that many bytes.
+    let ok = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } == 0;
+    let len = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    let raw = if ok {
+        String::from_utf8_lossy(&buf[..len]).into_owned()
+    } else {
+        String::new()
+    };
     let clean: String = raw
         .trim()
         .chars()

@@ -34,6 +34,21 @@ pub struct TrainOptions {
     pub stop_after: Option<usize>,
     /// Override of `[train] max_iterations`.
     pub max_iterations: Option<usize>,
+    /// Stop once the rolling E_train per episode (`mean_success`) reaches this value: the
+    /// time-to-walk benchmark's threshold.
+    pub until_success: Option<f32>,
+}
+
+/// Why a run ended before `max_iterations`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EarlyStop {
+    /// A signal (SIGINT, SIGTERM) asked it to ([`crate::stop`]).
+    Signal(i32),
+    /// E_train per episode reached `until_success` at this iteration.
+    Success {
+        /// The threshold.
+        threshold: f32,
+    },
 }
 
 /// What one iteration measured.
@@ -76,6 +91,8 @@ pub struct Summary {
     pub onnx: Option<PathBuf>,
     /// The reward reflection: ten samples of every term and monitor term over the run.
     pub reflection: Reflection,
+    /// Why the run ended early, if it did (it still saved a checkpoint and the ONNX policy).
+    pub early_stop: Option<EarlyStop>,
 }
 
 /// A training run in progress.
@@ -258,7 +275,14 @@ impl Trainer {
             summary.reward_s += log.reward_s;
             summary.physics_s += log.physics_s;
             progress(&log);
-            let done = self.iteration == end;
+            if let Some(signal) = crate::stop::requested() {
+                summary.early_stop = Some(EarlyStop::Signal(signal));
+            } else if let Some(threshold) = self.opts.until_success
+                && log.mean_success >= threshold
+            {
+                summary.early_stop = Some(EarlyStop::Success { threshold });
+            }
+            let done = self.iteration == end || summary.early_stop.is_some();
             if self.iteration % self.cfg.save_interval.max(1) == 0 || done {
                 let path = self
                     .opts
@@ -268,6 +292,9 @@ impl Trainer {
                 last_ckpt = Some(path);
             }
             summary.final_log = log;
+            if summary.early_stop.is_some() {
+                break;
+            }
         }
         self.writer.flush()?;
         summary.iterations = self.iteration - start_it;

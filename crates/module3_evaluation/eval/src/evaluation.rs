@@ -41,6 +41,59 @@ pub struct Evaluation {
     pub reality: Vec<WorldResult>,
 }
 
+/// Share of the commanded forward velocity a policy must track in the twin to count as walking:
+/// below it a policy that passes SA is one that stands in place, safe and useless.
+pub const WALKING_TRACKING: f64 = 0.7;
+/// Name of F's mapped figure of forward tracking.
+const FORWARD_FIGURE: &str = "tracked forward velocity";
+
+/// How a policy moved in the twin, from F's mapped figures: what the report's headline and the
+/// loop's choice of the best policy read besides SA.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Gait {
+    /// Tracked and commanded forward velocity (m/s), means over the twin's worlds.
+    pub forward: f64,
+    pub commanded: f64,
+    /// The shortest survival and its world's planned duration (s).
+    pub survived_s: f64,
+    pub planned_s: f64,
+    /// Whether it fell in any twin world.
+    pub fell: bool,
+}
+
+impl Gait {
+    /// Tracked over commanded forward velocity (NaN without a forward command).
+    pub fn tracking(&self) -> f64 {
+        if self.commanded.abs() > 1e-9 {
+            self.forward / self.commanded
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// Survives every twin world and tracks at least [`WALKING_TRACKING`] of the command.
+    pub fn walks(&self) -> bool {
+        !self.fell && self.tracking() >= WALKING_TRACKING
+    }
+
+    /// One phrase: `walks: tracks 0.80 of the commanded 1.00 m/s ...` or `does not walk: ...`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{}: tracks {:.2} of the commanded {:.2} m/s forward ({:.0} %) and survives {:.0} of {:.0} s in the twin",
+            if self.walks() {
+                "walks"
+            } else {
+                "does not walk"
+            },
+            self.forward,
+            self.commanded,
+            100.0 * self.tracking(),
+            self.survived_s,
+            self.planned_s
+        )
+    }
+}
+
 /// What to evaluate.
 pub struct Request<'a> {
     pub task: &'a TaskConfig,
@@ -172,6 +225,39 @@ impl Evaluation {
             .unwrap_or(Light::Green)
     }
 
+    /// How the policy moved in the twin (`None` without a twin run that measured forward
+    /// tracking, e.g. an evaluation of reality logs alone).
+    pub fn gait(&self) -> Option<Gait> {
+        let forward: Vec<(f64, f64)> = self
+            .twin
+            .iter()
+            .filter_map(|w| {
+                w.estimate
+                    .figures
+                    .iter()
+                    .find(|f| f.name == FORWARD_FIGURE)
+                    .map(|f| (f.value, f.target))
+            })
+            .collect();
+        if forward.is_empty() {
+            return None;
+        }
+        let n = forward.len() as f64;
+        let shortest = self.twin.iter().min_by(|a, b| {
+            a.estimate
+                .survival_s
+                .partial_cmp(&b.estimate.survival_s)
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?;
+        Some(Gait {
+            forward: forward.iter().map(|f| f.0).sum::<f64>() / n,
+            commanded: forward.iter().map(|f| f.1).sum::<f64>() / n,
+            survived_s: shortest.estimate.survival_s,
+            planned_s: shortest.estimate.planned_s,
+            fell: self.twin.iter().any(|w| w.estimate.fell),
+        })
+    }
+
     /// Twin and reality results, twin first.
     pub fn worlds(&self) -> impl Iterator<Item = &WorldResult> {
         self.twin.iter().chain(&self.reality)
@@ -270,5 +356,39 @@ impl Evaluation {
             path: path.to_path_buf(),
             message: format!("not an evaluation file: {e}"),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gait(forward: f64, fell: bool) -> Gait {
+        Gait {
+            forward,
+            commanded: 1.0,
+            survived_s: if fell { 12.0 } else { 40.0 },
+            planned_s: 40.0,
+            fell,
+        }
+    }
+
+    #[test]
+    fn a_policy_walks_when_it_tracks_the_bar_and_never_falls() {
+        assert!(gait(0.8, false).walks());
+        assert!(gait(WALKING_TRACKING, false).walks());
+        assert!(!gait(0.69, false).walks(), "below the bar");
+        assert!(!gait(-0.02, false).walks(), "stands in place");
+        assert!(!gait(0.9, true).walks(), "falls");
+        let text = gait(-0.02, false).describe();
+        assert!(
+            text.starts_with("does not walk: tracks -0.02 of the commanded 1.00 m/s"),
+            "{text}"
+        );
+        let zero = Gait {
+            commanded: 0.0,
+            ..gait(0.0, false)
+        };
+        assert!(zero.tracking().is_nan() && !zero.walks());
     }
 }

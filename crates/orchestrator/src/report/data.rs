@@ -91,6 +91,8 @@ pub struct ReportData {
     pub fixed_iterations: usize,
     /// The policy shown: the final best that passed SA, else the best by score that was evaluated.
     pub shown: Option<(usize, String, bool)>,
+    /// How the shown policy moved in the twin (whether it walks), when it was measured.
+    pub shown_gait: Option<anybipe_eval::Gait>,
     pub table2: Option<String>,
     pub code: Option<String>,
     pub comparisons: Vec<Comparison>,
@@ -213,6 +215,16 @@ impl ReportData {
                 ev.first().map(|c| (it.index, c.name.clone(), false))
             }),
         };
+        let shown_gait = shown.as_ref().and_then(|(i, name, _)| {
+            iterations
+                .iter()
+                .find(|it| it.index == *i)?
+                .candidates
+                .iter()
+                .find(|c| c.record.name == *name)?
+                .record
+                .gait
+        });
         let (table2, code) = match &shown {
             Some((i, name, _)) => {
                 let idir = dir.join(format!("iter_{i}"));
@@ -244,6 +256,7 @@ impl ReportData {
             training_iterations,
             fixed_iterations,
             shown,
+            shown_gait,
             table2,
             code,
             comparisons: vec![],

@@ -9,7 +9,8 @@ th{background:#f0f0f0}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .light{display:inline-block;padding:1px 8px;border-radius:8px;color:#fff;font-size:12px}\
 .green{background:#2e8b3e}.yellow{background:#c9a400}.red{background:#c0392b}.none{background:#999}\
 pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;overflow:auto;font-size:12px}\
-.chart{display:block;margin:6px 0 14px}";
+.chart{display:block;margin:6px 0 14px}\
+#gait.walks{color:#2e8b3e;font-weight:bold}#gait.stands{color:#c0392b;font-weight:bold}";
 
 fn light_badge(light: Option<&str>) -> String {
     match light {
@@ -97,13 +98,24 @@ pub fn render_html(d: &ReportData) -> String {
         d.total_elapsed_s,
         d.training_elapsed_s
     ));
+    let gait = match &d.shown_gait {
+        Some(g) => format!(
+            " <span id=\"gait\" class=\"{}\">It {}.</span>",
+            if g.walks() { "walks" } else { "stands" },
+            escape(&g.describe())
+        ),
+        None if d.shown.is_some() => {
+            " <span id=\"gait\">Its forward tracking was not measured in the twin.</span>".into()
+        }
+        None => String::new(),
+    };
     match &d.shown {
         Some((i, name, true)) => h.push_str(&format!(
-            "<p id=\"best\">Best policy: iteration {i}, candidate <b>{}</b>, passed SA (<code>best/policy.onnx</code>, <code>best/reward.rs</code>).</p>",
+            "<p id=\"best\">Best policy: iteration {i}, candidate <b>{}</b>, passed SA (<code>best/policy.onnx</code>, <code>best/reward.rs</code>).{gait}</p>",
             escape(name)
         )),
         Some((i, name, false)) => h.push_str(&format!(
-            "<p id=\"best\">No candidate passed SA's base level: nothing is deployable. Shown below: the best evaluated by score, iteration {i}, candidate <b>{}</b>.</p>",
+            "<p id=\"best\">No candidate passed SA's base level: nothing is deployable. Shown below: the best evaluated by score, iteration {i}, candidate <b>{}</b>.{gait}</p>",
             escape(name)
         )),
         None => h.push_str("<p id=\"best\">No candidate was evaluated yet.</p>"),

@@ -76,5 +76,8 @@ pub fn render_text(d: &ReportData) -> String {
         )),
         None => s.push_str("no candidate was evaluated yet\n"),
     }
+    if let Some(g) = &d.shown_gait {
+        s.push_str(&format!("  it {}\n", g.describe()));
+    }
     s
 }

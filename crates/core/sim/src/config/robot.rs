@@ -96,6 +96,16 @@ impl RobotConfig {
             .join(&self.model)
     }
 
+    /// The model's folder: everything MuJoCo opens to build it (the MJCF or URDF, its includes,
+    /// meshes and textures) lies beneath it in the shipped and Menagerie layouts.
+    pub fn model_dir(&self) -> PathBuf {
+        let model = self.model_path();
+        model
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."))
+    }
+
     fn check(&self) -> Result<()> {
         let p = &self.path;
         if self.joints.is_empty() {

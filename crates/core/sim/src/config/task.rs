@@ -484,6 +484,12 @@ impl TaskConfig {
         Ok((cfg, robot))
     }
 
+    /// The files an env of this task opens: the task and robot files and the model's folder
+    /// (what a sandboxed process must still be able to read).
+    pub fn input_paths(&self, robot: &RobotConfig) -> Vec<PathBuf> {
+        vec![self.path.clone(), robot.path.clone(), robot.model_dir()]
+    }
+
     /// The robot file, resolved against the task file's folder.
     pub fn robot_path(&self) -> PathBuf {
         self.path
