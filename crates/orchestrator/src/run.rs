@@ -261,6 +261,7 @@ impl<'a> Runner<'a> {
             log_dir: logs.join(name),
             env: vec![],
             pass_env: vec![],
+            inherit_env: false,
         }
     }
 
@@ -373,6 +374,8 @@ impl<'a> Runner<'a> {
                     logs,
                 );
                 job.program = PathBuf::from("/bin/sh");
+                // The user's own command: it gets the user's environment (ROS, robot set-up).
+                job.inherit_env = true;
                 job.env = vec![
                     ("ANYBIPE_POLICY".into(), s(policy)),
                     ("ANYBIPE_TASK".into(), s(&self.task)),

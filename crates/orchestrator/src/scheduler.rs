@@ -28,6 +28,9 @@ pub struct Job {
     /// [`anybipe_candidates::environment::KEPT`] (the design stage's LLM key): a job starts from
     /// a cleared environment, so a training that runs a candidate's code never sees a key.
     pub pass_env: Vec<String>,
+    /// Keep the loop's whole environment instead: only for the user's own command (the
+    /// deployment hook, which runs no candidate code and may need the lab's robot set-up).
+    pub inherit_env: bool,
 }
 
 /// Handle of a submitted job.
@@ -215,10 +218,12 @@ fn log_file(dir: &Path, name: &str) -> Result<std::fs::File, String> {
 fn spawn(job: &Job, device: Option<&str>) -> Result<Child, String> {
     std::fs::create_dir_all(&job.log_dir).map_err(|e| format!("{}: {e}", job.log_dir.display()))?;
     let mut cmd = Command::new(&job.program);
-    let pass: Vec<&str> = job.pass_env.iter().map(String::as_str).collect();
+    if !job.inherit_env {
+        let pass: Vec<&str> = job.pass_env.iter().map(String::as_str).collect();
+        cmd.env_clear()
+            .envs(anybipe_candidates::environment::kept(&pass));
+    }
     cmd.args(&job.args)
-        .env_clear()
-        .envs(anybipe_candidates::environment::kept(&pass))
         .stdin(Stdio::null())
         .stdout(log_file(&job.log_dir, "stdout.log")?)
         .stderr(log_file(&job.log_dir, "stderr.log")?)

@@ -23,6 +23,7 @@ fn sh(name: &str, script: &str, threads: usize, logs: &Path) -> Job {
         log_dir: logs.join(name),
         env: vec![],
         pass_env: vec![],
+        inherit_env: false,
     }
 }
 
@@ -184,6 +185,13 @@ fn a_job_starts_from_a_cleared_environment_with_only_kept_and_passed_variables()
     }
     assert!(names.contains(&"CARGO_MANIFEST_DIR") && names.contains(&"ANYBIPE_EXTRA"));
     assert!(!names.contains(&"CARGO_PKG_NAME"), "{text}");
+    // The user's own command (the deployment hook) keeps the user's environment.
+    let mut hook = sh("hook", "env", 1, &d);
+    hook.inherit_env = true;
+    s.submit(hook);
+    assert_eq!(drain(&mut s)[0].outcome, Outcome::Finished);
+    let text = std::fs::read_to_string(d.join("hook/stdout.log")).unwrap();
+    assert!(text.contains("CARGO_PKG_NAME="), "{text}");
 }
 
 #[test]

@@ -292,13 +292,40 @@ pub fn run(args: DesignArgs) -> Result<()> {
             .filter_map(|r| anybipe_rewards::reference::source_for_robot(r).map(|s| (r, s)))
             .collect();
         designer = Designer::new(args.seed, &refs);
-        let template = anybipe_rewards::reference::source_for_robot(&robot.name)
-            .context("the offline designer needs a reference reward of this robot to start from")?
-            .to_string();
+        // Later iterations mutate the best candidate so far, guided by its reflection and by
+        // what its evaluation said (SA's failed checks, the twin's tracking), as an LLM reads
+        // them in the feedback prompt; the first starts from the robot's reference reward.
+        let (template, guidance, steering) = match &feedback {
+            Some(f) => (
+                f.best_code.clone(),
+                Some(f.reflection.clone()),
+                f.evaluation
+                    .as_deref()
+                    .map(anybipe_llm::designer::Steering::from_feedback),
+            ),
+            None => (
+                anybipe_rewards::reference::source_for_robot(&robot.name)
+                    .context(
+                        "the offline designer needs a reference reward of this robot to start from",
+                    )?
+                    .to_string(),
+                None,
+                None,
+            ),
+        };
+        if let Some(st) = &steering {
+            println!(
+                "offline designer: steering from the evaluation: failed SA checks [{}], forward tracking {}",
+                st.failed_checks.join(", "),
+                st.forward_tracking
+                    .map_or("not measured".into(), |r| format!("{:.0} %", 100.0 * r))
+            );
+        }
         Source::Offline {
             designer: &mut designer,
             template,
-            guidance: None,
+            guidance,
+            steering,
         }
     };
     let report = run_round(source, &messages, k, args.repairs, &opts)?;

@@ -162,6 +162,112 @@ fn train_writes_a_run_and_refuses_to_overwrite_it() {
     );
 }
 
+#[test]
+fn a_training_stopped_by_a_signal_leaves_a_policy_and_export_rebuilds_it() {
+    let out = tmp("cli_train_signal");
+    let child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args([
+            "train",
+            "--iterations",
+            "100000",
+            "--envs",
+            "4",
+            "--threads",
+            "1",
+        ])
+        .args(["--out", out.as_str()])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let progress = Path::new(&out).join("progress.json");
+    let start = std::time::Instant::now();
+    while !progress.exists() && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(progress.exists(), "the training started");
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("stopped by SIGTERM after iteration"), "{t}");
+    let policy = Path::new(&out).join("policy.onnx");
+    assert!(policy.exists(), "no policy after SIGTERM:\n{t}");
+    let ckpt = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "ckpt"))
+        .expect("a checkpoint at the stop");
+    // The checkpoint exports to the very policy the stopped run wrote.
+    let exported = Path::new(&out).join("exported.onnx");
+    let o = anybipe(&[
+        "export",
+        &ckpt.display().to_string(),
+        "--out",
+        &exported.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("ONNX policy of iteration"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read(&exported).unwrap(),
+        std::fs::read(&policy).unwrap()
+    );
+    let o = anybipe(&["export", "/no/such/model_1.ckpt"]);
+    assert!(!o.status.success() && text(&o).contains("/no/such/model_1.ckpt"));
+}
+
+#[test]
+fn until_success_stops_at_the_threshold_and_says_what_it_took() {
+    let out = tmp("cli_train_until");
+    let o = anybipe(&[
+        "train",
+        "--iterations",
+        "300",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--seed",
+        "3",
+        "--until-success",
+        "0.001",
+        "--out",
+        out.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let line = t
+        .lines()
+        .find(|l| l.starts_with("time to E_train 0.001: "))
+        .unwrap_or_else(|| panic!("{t}"));
+    assert!(
+        line.contains("env steps") && line.contains("iteration"),
+        "{line}"
+    );
+    assert!(Path::new(&out).join("policy.onnx").exists());
+    assert!(
+        !t.contains("trained 300 iterations"),
+        "it did not stop early:\n{t}"
+    );
+    let o = anybipe(&[
+        "train",
+        "--until-success",
+        "1.5",
+        "--out",
+        "/tmp/anybipe-cli-never",
+    ]);
+    assert!(!o.status.success() && text(&o).contains("--until-success 1.5"));
+}
+
 const CORPUS: &str = "crates/module1_reward_design/candidates/tests/corpus";
 
 #[test]

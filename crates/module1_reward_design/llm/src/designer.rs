@@ -192,7 +192,96 @@ pub fn base_ang_vel_xy_l2(s: &State) -> f32 {
 pub fn projected_gravity_xy_l2(s: &State) -> f32 {
     -1.0 * (s.projected_gravity[0] * s.projected_gravity[0] + s.projected_gravity[1] * s.projected_gravity[1])
 }
+/// Joints inside their soft limits (legged_gym's: 90 % of each range, around its middle).
+pub fn dof_pos_limits(s: &State) -> f32 {
+    let mut out = 0.0;
+    for i in 0..s.dof_pos.len() {
+        let lo = s.dof_pos_limits_lower[i];
+        let hi = s.dof_pos_limits_upper[i];
+        let mid = 0.5 * (lo + hi);
+        let half = 0.45 * (hi - lo);
+        out += (mid - half - s.dof_pos[i]).max(0.0) + (s.dof_pos[i] - mid - half).max(0.0);
+    }
+    -10.0 * out
+}
 "#;
+
+/// What a failed SA check asks of the reward, read from the evaluation feedback as an LLM would:
+/// (check name, the terms that answer it, the library term to add when the reward has none).
+const SA_STEERING: &[(&str, &[&str], &str)] = &[
+    ("dof_limits", &["dof_pos_limits"], "dof_pos_limits"),
+    (
+        "action_rate",
+        &["action_rate", "action_rate_l2"],
+        "action_rate_l2",
+    ),
+    (
+        "torque_limits",
+        &["torque_limits", "torques", "torques_l2"],
+        "torques_l2",
+    ),
+    ("total_torque", &["torques", "torques_l2"], "torques_l2"),
+    (
+        "gravity_deviation",
+        &["orientation", "projected_gravity_xy_l2"],
+        "projected_gravity_xy_l2",
+    ),
+    (
+        "feet_contact_forces",
+        &["feet_contact_forces"],
+        "feet_contact_forces",
+    ),
+];
+/// Factor a term that answers a failed check is scaled by (instead of a random step).
+const SA_FACTOR: f64 = 3.0;
+/// Terms that reward forward tracking, scaled up when the twin's tracking falls short.
+const TRACKING_TERMS: &[&str] = &["tracking_lin_vel"];
+/// Below this share of the commanded forward velocity the tracking terms are scaled up.
+const TRACKING_BAR: f64 = 0.7;
+/// Factor of the tracking terms then.
+const TRACKING_FACTOR: f64 = 1.5;
+
+/// What the evaluation feedback (`feedback.md` of `anybipe eval`) says the next reward must fix.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Steering {
+    /// SA checks that failed in some world (`dof_limits`, `action_rate`, ...), in order.
+    pub failed_checks: Vec<String>,
+    /// The lowest tracked / commanded forward velocity over the worlds, when measured.
+    pub forward_tracking: Option<f64>,
+}
+
+impl Steering {
+    /// Reads the feedback text: the lines `  - <check> (base level): ...` or `(warning level)`
+    /// under SA's section, and the mapped figure `tracked forward velocity <v> (<target>) m/s`.
+    pub fn from_feedback(text: &str) -> Self {
+        let mut out = Steering::default();
+        for line in text.lines() {
+            if let Some(rest) = line.trim_start().strip_prefix("- ")
+                && let Some((name, _)) = rest.split_once(" (")
+                && (rest.contains("(base level):") || rest.contains("(warning level):"))
+                && !out.failed_checks.iter().any(|c| c == name)
+            {
+                out.failed_checks.push(name.to_string());
+            }
+            for part in line.split(';') {
+                let Some(fig) = part.split("tracked forward velocity ").nth(1) else {
+                    continue;
+                };
+                let mut nums = fig
+                    .split(|c: char| c == ' ' || c == '(' || c == ')')
+                    .filter_map(|t| t.parse::<f64>().ok());
+                if let (Some(v), Some(target)) = (nums.next(), nums.next())
+                    && target.abs() > 1e-9
+                {
+                    let ratio = v / target;
+                    out.forward_tracking =
+                        Some(out.forward_tracking.map_or(ratio, |r: f64| r.min(ratio)));
+                }
+            }
+        }
+        out
+    }
+}
 
 /// A candidate in the designer's normal form: per term a scale and an unscaled body.
 struct Form {
@@ -326,24 +415,35 @@ impl Designer {
     }
 
     /// Proposes `k` candidates from `template` (the best candidate so far), guided by its reward
-    /// reflection when there is one.
+    /// reflection and by what its evaluation said (`steering`: failed SA checks and the twin's
+    /// tracking), when there are.
     pub fn propose(
         &mut self,
         template: &str,
         guidance: Option<&Reflection>,
+        steering: Option<&Steering>,
         k: usize,
     ) -> Result<Vec<String>, DesignError> {
-        let base = Form::parse(template)?;
+        let mut base = Form::parse(template)?;
         let hints = guidance.map(hints).unwrap_or_default();
+        let steered = match steering {
+            Some(st) => self.steer(&mut base, st),
+            None => (Vec::new(), Vec::new()),
+        };
+        let (steered_terms, steer_notes) = steered;
         let mut out = Vec::with_capacity(k);
         for _ in 0..k {
             let mut form = Form {
                 support: base.support.clone(),
                 terms: base.terms.clone(),
             };
-            let mut notes: Vec<String> = Vec::new();
             let mut dropped: Vec<String> = Vec::new();
+            let mut notes: Vec<String> = steer_notes.clone();
             for (name, scale, _) in form.terms.iter_mut() {
+                if steered_terms.contains(name) {
+                    // The evaluation asked for it: scaled once in `steer`, no random step.
+                    continue;
+                }
                 let factor = match hints.get(name.as_str()) {
                     Some(Hint::Dominant) => {
                         notes.push(format!("{name} dominated: scaled down"));
@@ -363,7 +463,9 @@ impl Designer {
             }
             if form.terms.len() - dropped.len() > 2 && self.rng.unit() < 0.2 {
                 let i = self.rng.below(form.terms.len());
-                dropped.push(form.terms[i].0.clone());
+                if !steered_terms.contains(&form.terms[i].0) {
+                    dropped.push(form.terms[i].0.clone());
+                }
             }
             form.terms.retain(|(n, ..)| !dropped.contains(n));
             for d in &dropped {
@@ -371,23 +473,8 @@ impl Designer {
             }
             if self.rng.unit() < 0.3 && !self.library.is_empty() {
                 let pick = self.library[self.rng.below(self.library.len())].clone();
-                if !form.terms.iter().any(|(n, ..)| *n == pick.name) {
+                if add_term(&mut form, &pick, 1.0) {
                     notes.push(format!("added {} from the library", pick.name));
-                    let (term, support) = pick.items.split_last().expect("a term at least");
-                    for s in support {
-                        let exists = form.support.iter().any(|i| item_name(i) == item_name(s));
-                        if !exists {
-                            form.support.push(s.clone());
-                        }
-                    }
-                    let syn::Item::Fn(f) = term else {
-                        unreachable!("the last item is the term")
-                    };
-                    let mut body = f.clone();
-                    body.vis = syn::Visibility::Inherited;
-                    body.sig.ident = format_ident!("{}{}", pick.name, BODY_SUFFIX);
-                    form.terms
-                        .push((pick.name.clone(), 1.0, syn::Item::Fn(body)));
                 }
             }
             let note = if notes.is_empty() {
@@ -399,6 +486,78 @@ impl Designer {
         }
         Ok(out)
     }
+}
+
+impl Designer {
+    /// Applies the evaluation's steering to the template itself, so every candidate carries it:
+    /// a failed SA check scales the terms that answer it by [`SA_FACTOR`] (or adds the library's
+    /// term for it), short forward tracking scales the tracking terms by [`TRACKING_FACTOR`].
+    /// Returns the terms it touched and a note for each change.
+    fn steer(&self, form: &mut Form, st: &Steering) -> (Vec<String>, Vec<String>) {
+        let (mut touched, mut notes) = (Vec::new(), Vec::new());
+        for check in &st.failed_checks {
+            let Some((_, answers, add)) = SA_STEERING.iter().find(|(c, ..)| c == check) else {
+                continue;
+            };
+            let mut found = false;
+            for (name, scale, _) in form.terms.iter_mut() {
+                if answers.contains(&name.as_str()) && !touched.contains(name) {
+                    *scale *= SA_FACTOR;
+                    touched.push(name.clone());
+                    notes.push(format!(
+                        "SA's {check} check failed: {name} scaled up x{SA_FACTOR}"
+                    ));
+                    found = true;
+                }
+            }
+            if !found
+                && let Some(pick) = self.library.iter().find(|t| t.name == *add)
+                && add_term(form, pick, 1.0)
+            {
+                touched.push(pick.name.clone());
+                notes.push(format!(
+                    "SA's {check} check failed: added {} from the library",
+                    pick.name
+                ));
+            }
+        }
+        if let Some(r) = st.forward_tracking.filter(|r| *r < TRACKING_BAR) {
+            for (name, scale, _) in form.terms.iter_mut() {
+                if TRACKING_TERMS.contains(&name.as_str()) && !touched.contains(name) {
+                    *scale *= TRACKING_FACTOR;
+                    touched.push(name.clone());
+                    notes.push(format!(
+                        "the twin tracked {:.0} % of the commanded forward velocity: {name} scaled up x{TRACKING_FACTOR}",
+                        100.0 * r
+                    ));
+                }
+            }
+        }
+        (touched, notes)
+    }
+}
+
+/// Adds a library term (with its helpers) to `form` at `scale`; false when it is there already.
+fn add_term(form: &mut Form, pick: &LibraryTerm, scale: f64) -> bool {
+    if form.terms.iter().any(|(n, ..)| *n == pick.name) {
+        return false;
+    }
+    let (term, support) = pick.items.split_last().expect("a term at least");
+    for s in support {
+        let exists = form.support.iter().any(|i| item_name(i) == item_name(s));
+        if !exists {
+            form.support.push(s.clone());
+        }
+    }
+    let syn::Item::Fn(f) = term else {
+        unreachable!("the last item is the term")
+    };
+    let mut body = f.clone();
+    body.vis = syn::Visibility::Inherited;
+    body.sig.ident = format_ident!("{}{}", pick.name, BODY_SUFFIX);
+    form.terms
+        .push((pick.name.clone(), scale, syn::Item::Fn(body)));
+    true
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

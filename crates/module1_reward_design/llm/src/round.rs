@@ -26,6 +26,8 @@ pub enum Source<'a> {
         template: String,
         /// Its reward reflection, when it was trained.
         guidance: Option<Reflection>,
+        /// What its evaluation asks of the next reward (failed SA checks, short tracking).
+        steering: Option<crate::designer::Steering>,
     },
 }
 
@@ -118,9 +120,10 @@ pub fn run_round(
             designer,
             template,
             guidance,
+            steering,
         } => {
             let sources = designer
-                .propose(&template, guidance.as_ref(), k)
+                .propose(&template, guidance.as_ref(), steering.as_ref(), k)
                 .map_err(|e| CandidateError::Toolchain(e.to_string()))?;
             let inputs: Vec<CandidateInput> = sources
                 .into_iter()

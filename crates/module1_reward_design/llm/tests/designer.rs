@@ -1,6 +1,7 @@
 //! The offline designer on the shipped rewards: its candidates pass validation and compile, say
 //! that no LLM was used, follow the reflection's guidance, carry their scales from generation to
-//! generation, and are a pure function of the seed.
+//! generation, are a pure function of the seed, and follow what an evaluation's feedback asks for
+//! (failed SA checks, short forward tracking).
 use anybipe_candidates::validate::validate;
 use anybipe_candidates::{Prepared, prepare};
 use anybipe_llm::designer::{Designer, HEADER};
@@ -62,13 +63,13 @@ fn candidates_validate_follow_guidance_and_repeat_with_the_seed() {
     let template = source_for_robot("pointfoot").unwrap();
     let r = reflection();
     let a = Designer::new(7, &references())
-        .propose(template, Some(&r), 8)
+        .propose(template, Some(&r), None, 8)
         .unwrap();
     let b = Designer::new(7, &references())
-        .propose(template, Some(&r), 8)
+        .propose(template, Some(&r), None, 8)
         .unwrap();
     let c = Designer::new(8, &references())
-        .propose(template, Some(&r), 8)
+        .propose(template, Some(&r), None, 8)
         .unwrap();
     assert_eq!(a, b, "a pure function of the seed");
     assert_ne!(a, c);
@@ -89,7 +90,7 @@ fn candidates_validate_follow_guidance_and_repeat_with_the_seed() {
     assert!(added > 0, "some candidate adds a library term");
     // A second generation keeps the first one's scales as its starting point.
     let next = Designer::new(9, &references())
-        .propose(&a[0], None, 1)
+        .propose(&a[0], None, None, 1)
         .unwrap();
     let s0 = scale(&a[0], "tracking_lin_vel");
     let s1 = scale(&next[0], "tracking_lin_vel");
@@ -105,7 +106,7 @@ fn candidates_validate_follow_guidance_and_repeat_with_the_seed() {
 fn designer_candidates_compile() {
     let template = source_for_robot("h1").unwrap();
     let out = Designer::new(3, &references())
-        .propose(template, Some(&reflection()), 3)
+        .propose(template, Some(&reflection()), None, 3)
         .unwrap();
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("designer");
     let _ = std::fs::remove_dir_all(&root);
@@ -115,4 +116,57 @@ fn designer_candidates_compile() {
             Prepared::Rejected { feedback, .. } => panic!("{feedback}\n{src}"),
         }
     }
+}
+
+/// The evaluation part of a feedback prompt as `anybipe eval` writes it (abridged): the twin's
+/// figures and SA's failed checks.
+const EVALUATION: &str = "Mapped figures (measured (target)):
+- twin:flat: survival 40.00 (40.00) s; tracked forward velocity 0.80 (1.00) m/s; tracked yaw rate 0.05 (0.10) rad/s
+- twin:rough: survival 40.00 (40.00) s; tracked forward velocity 0.50 (1.00) m/s
+
+Safety check SA (base level: fall, self-collision, DoF and torque limits; warning level: feet forces, action rate, total torque, tilt):
+- twin:flat: RED
+  - dof_limits (base level): knee_L_joint 0.14 rad past its limit in 7.8 % of steps
+  - action_rate (warning level): joint targets move at 14.2 rad/s in 61 % of steps
+- twin:rough: RED
+  - dof_limits (base level): knee_R_joint 0.10 rad past its limit in 3.1 % of steps
+";
+
+#[test]
+fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for() {
+    use anybipe_llm::designer::Steering;
+    let st = Steering::from_feedback(EVALUATION);
+    assert_eq!(st.failed_checks, ["dof_limits", "action_rate"]);
+    assert!((st.forward_tracking.unwrap() - 0.5).abs() < 1e-9, "{st:?}");
+    assert_eq!(
+        Steering::from_feedback("no evaluation"),
+        Steering::default()
+    );
+
+    let pointfoot = source_for_robot("pointfoot").unwrap();
+    let template = &Designer::new(7, &references())
+        .propose(pointfoot, None, None, 1)
+        .unwrap()[0];
+    let out = Designer::new(11, &references())
+        .propose(template, None, Some(&st), 6)
+        .unwrap();
+    for src in &out {
+        validate(src, &anybipe_rewards::monitor::is_reserved)
+            .unwrap_or_else(|e| panic!("{}\n{src}", e.feedback()));
+        // No DoF-limit term in the point-foot reward: the library's is added.
+        assert!(src.contains("fn dof_pos_limits_unscaled"), "{src}");
+        assert!(
+            src.contains("SA's dof_limits check failed: added dof_pos_limits"),
+            "{src}"
+        );
+        // The action-rate penalty is made three times stronger, tracking 1.5 times.
+        let ratio = |term: &str| scale(src, term) / scale(template, term);
+        assert!((ratio("action_rate") - 3.0).abs() < 1e-3, "{src}");
+        assert!((ratio("tracking_lin_vel") - 1.5).abs() < 1e-3, "{src}");
+    }
+    // Without an evaluation no candidate is steered.
+    let free = Designer::new(11, &references())
+        .propose(template, None, None, 6)
+        .unwrap();
+    assert!(free.iter().all(|s| !s.contains("SA's")));
 }
