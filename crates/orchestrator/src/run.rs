@@ -593,7 +593,7 @@ impl<'a> Runner<'a> {
                 }
                 let threads = self.cfg.threads_per_job.max(1);
                 let mut job = self.job("design", args, threads, &logs);
-                // The design stage alone talks to the LLM: it alone gets the key (and a proxy).
+                // The design stage alone talks to the LLM: it alone gets the key.
                 job.pass_env = anybipe_llm::config::design_env_vars(&self.task);
                 let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "design", None));
                 if !outcome.is_success() {

@@ -70,10 +70,9 @@ fn reward_for(
     let source = std::fs::read_to_string(src)
         .with_context(|| format!("reading --reward {}", src.display()))?;
     let reads = anybipe_candidates::reads::fields_read(&source).unwrap_or_default();
-    // After the sandbox the evaluation still opens the model, the policy, the training run's
-    // reflection and the logs.
+    // After the sandbox the evaluation still opens the model, the policy and its run's
+    // reflection (the policy's folder), a --training folder and the logs.
     let mut readable = task.input_paths(robot);
-    readable.extend(args.policy.iter().cloned());
     readable.extend(
         args.policy
             .iter()

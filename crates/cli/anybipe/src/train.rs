@@ -101,10 +101,9 @@ fn candidate_reward(
     if let Some(file) = args
         .reference
         .as_deref()
-        .and_then(|r| r.split_once(':'))
-        .map(|(_, f)| PathBuf::from(f))
+        .and_then(anybipe_train::reference::spec_file)
     {
-        readable.push(std::path::absolute(&file).unwrap_or(file));
+        readable.push(std::path::absolute(file).unwrap_or_else(|_| file.to_path_buf()));
     }
     let reward: Arc<dyn RewardFn> = crate::loading::compile_and_load(
         src,

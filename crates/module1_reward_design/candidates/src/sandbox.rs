@@ -47,7 +47,7 @@ pub struct Sandboxed {
 impl Sandboxed {
     /// One line for the operator: what the process can still read and write.
     pub fn describe(&self, writable: &[PathBuf]) -> String {
-        let mapped = self
+        let besides = self
             .readable
             .iter()
             .filter(|p| !writable.contains(p))
@@ -60,7 +60,7 @@ impl Sandboxed {
                 .map(|p| p.display().to_string())
                 .collect::<Vec<_>>()
                 .join(", "),
-            mapped,
+            besides,
             DEVICES.join(", ")
         )
     }

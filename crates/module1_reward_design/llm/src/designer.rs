@@ -236,8 +236,9 @@ const SA_STEERING: &[(&str, &[&str], &str)] = &[
 const SA_FACTOR: f64 = 3.0;
 /// Terms that reward forward tracking, scaled up when the twin's tracking falls short.
 const TRACKING_TERMS: &[&str] = &["tracking_lin_vel"];
-/// Below this share of the commanded forward velocity the tracking terms are scaled up.
-const TRACKING_BAR: f64 = 0.7;
+/// Below this share of the commanded forward velocity (the bar of a walking policy) the tracking
+/// terms are scaled up.
+const TRACKING_BAR: f64 = anybipe_rewards::monitor::WALKING_TRACKING;
 /// Factor of the tracking terms then.
 const TRACKING_FACTOR: f64 = 1.5;
 
@@ -426,11 +427,10 @@ impl Designer {
     ) -> Result<Vec<String>, DesignError> {
         let mut base = Form::parse(template)?;
         let hints = guidance.map(hints).unwrap_or_default();
-        let steered = match steering {
+        let (steered_terms, steer_notes) = match steering {
             Some(st) => self.steer(&mut base, st),
             None => (Vec::new(), Vec::new()),
         };
-        let (steered_terms, steer_notes) = steered;
         let mut out = Vec::with_capacity(k);
         for _ in 0..k {
             let mut form = Form {

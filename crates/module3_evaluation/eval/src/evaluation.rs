@@ -41,9 +41,7 @@ pub struct Evaluation {
     pub reality: Vec<WorldResult>,
 }
 
-/// Share of the commanded forward velocity a policy must track in the twin to count as walking:
-/// below it a policy that passes SA is one that stands in place, safe and useless.
-pub const WALKING_TRACKING: f64 = 0.7;
+pub use anybipe_rewards::monitor::WALKING_TRACKING;
 /// Name of F's mapped figure of forward tracking.
 const FORWARD_FIGURE: &str = "tracked forward velocity";
 

@@ -23,28 +23,31 @@ pub trait ReferencePolicy: Send {
     fn act(&mut self, env: &LocomotionEnv, obs: &[f32], out: &mut [f32]) -> Result<(), TrainError>;
 }
 
+/// The file a `--reference` spec names (`onnx:<file>`, `checkpoint:<file>`), if it names one
+/// (what a sandboxed run must still be able to read).
+pub fn spec_file(spec: &str) -> Option<&Path> {
+    match spec.split_once(':') {
+        Some(("onnx" | "checkpoint", file)) if !file.is_empty() => Some(Path::new(file)),
+        _ => None,
+    }
+}
+
 /// Builds a reference policy from `kind:path` (`onnx:<file>`, `checkpoint:<file>`) or `sine` / `pd`.
 pub fn from_spec(
     spec: &str,
     env: &LocomotionEnv,
     cfg: &ReferenceConfig,
 ) -> Result<Box<dyn ReferencePolicy>, TrainError> {
-    let (kind, arg) = spec.split_once(':').unwrap_or((spec, ""));
+    let kind = spec.split_once(':').map_or(spec, |(kind, _)| kind);
     let err = |m: String| TrainError::Reference {
         spec: spec.to_string(),
         message: m,
     };
-    match kind {
-        "onnx" if !arg.is_empty() => Ok(Box::new(OnnxReference::load(
-            Path::new(arg),
-            env,
-            &cfg.obs_names,
-        )?)),
-        "checkpoint" if !arg.is_empty() => {
-            Ok(Box::new(CheckpointPolicy::load(Path::new(arg), env)?))
-        }
-        "sine" => Ok(Box::new(SineGait::new(env, cfg).map_err(err)?)),
-        "pd" | "controller" => Ok(Box::new(PdBalance::new(env))),
+    match (kind, spec_file(spec)) {
+        ("onnx", Some(file)) => Ok(Box::new(OnnxReference::load(file, env, &cfg.obs_names)?)),
+        ("checkpoint", Some(file)) => Ok(Box::new(CheckpointPolicy::load(file, env)?)),
+        ("sine", _) => Ok(Box::new(SineGait::new(env, cfg).map_err(err)?)),
+        ("pd" | "controller", _) => Ok(Box::new(PdBalance::new(env))),
         _ => Err(err(
             "expected onnx:<file>, checkpoint:<file>, sine or pd".into()
         )),
