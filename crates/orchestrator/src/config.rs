@@ -52,6 +52,18 @@ pub struct LoopConfig {
     pub fill_waves: bool,
     /// Train the robot's reference reward first and use its policy as pi_ref.
     pub reference_first: bool,
+    /// Training iterations of the reference reward R_ref (0: `train_iterations`). Its policy is
+    /// every first-iteration candidate's teacher, so it trains until it walks: a teacher that
+    /// stands teaches standing.
+    #[serde(default)]
+    pub reference_iterations: usize,
+    /// R_ref trains on, a sixth of its length at a time and up to half as long again, while its
+    /// policy does not walk in the twin.
+    #[serde(default)]
+    pub reference_until_walks: bool,
+    /// CPU threads of R_ref's training (0: all the run's; it trains alone).
+    #[serde(default)]
+    pub reference_threads: usize,
     /// A reference policy of the user's as the first pi_ref (`anybipe train --reference` syntax:
     /// `onnx:<file>`, `checkpoint:<file>`, `sine`, `pd`; files relative to the task file); with
     /// `reference_first` it is the teacher of R_ref's training. Empty: none.
@@ -95,7 +107,9 @@ impl Preset {
                 k: 4,
                 c_bs: 0.5,
                 temperature: 0.4,
-                train_iterations: 500,
+                // A candidate with a walking teacher walks in the twin after 500-1000 iterations;
+                // R_ref needs about 3000 to walk from scratch (docs/results/main_job.md).
+                train_iterations: 1000,
                 envs: 128,
                 threads_per_job: 1,
                 time_limit_s: 900,
@@ -104,6 +118,9 @@ impl Preset {
                 keep: 0.5,
                 fill_waves: false,
                 reference_first: true,
+                reference_iterations: 3000,
+                reference_until_walks: true,
+                reference_threads: 0,
                 reference: String::new(),
                 seed: 1,
                 reality_logs: String::new(),
@@ -120,6 +137,7 @@ impl Preset {
                 supervisor: SupervisorKind::Fixed,
                 rungs: 1,
                 keep: 1.0,
+                reference_iterations: 0,
                 ..Preset::Quick.config()
             },
         }
@@ -188,6 +206,15 @@ impl LoopConfig {
         Ok(cfg)
     }
 
+    /// R_ref's training length.
+    pub fn reference_target(&self) -> usize {
+        if self.reference_iterations == 0 {
+            self.train_iterations
+        } else {
+            self.reference_iterations
+        }
+    }
+
     /// How many of a batch of `k` go to the twin: ceil(c_bs * k), at least one.
     pub fn evaluated(&self, k: usize) -> usize {
         ((self.c_bs * k as f64).ceil() as usize).clamp(1, k.max(1))
@@ -223,6 +250,11 @@ mod tests {
         let t: toml::Table = toml::from_str("reality_logs = \"logs\"").unwrap();
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
         assert_eq!(c.reality_logs, "tasks/logs", "relative to the task file");
+        // R_ref trains longer than a candidate in the quick preset; 0 means as long.
+        assert_eq!(Preset::Quick.config().reference_target(), 3000);
+        let t: toml::Table = toml::from_str("reference_iterations = 0").unwrap();
+        let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
+        assert_eq!(c.reference_target(), c.train_iterations);
         for (spec, wanted) in [
             ("sine", Ok("sine".to_string())),
             (

@@ -73,6 +73,10 @@ pub struct IterationRecord {
 /// The run's manifest (`manifest.json`): what is done.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// R_ref's training and twin evaluation, when the loop trained it first: the teacher of the
+    /// first iteration and the baseline the report compares with.
+    #[serde(default)]
+    pub reference: Option<CandidateRecord>,
     pub iterations: Vec<IterationRecord>,
     /// The final best policy (the last best that passed SA), when any did.
     pub best: Option<Best>,
@@ -510,6 +514,129 @@ impl<'a> Runner<'a> {
         }
     }
 
+    /// R_ref first: the robot's human-engineered reward (pulled by the user's reference `pi_ref`,
+    /// if any) trained alone on all the run's threads, its policy evaluated in the twin with SA
+    /// (twin only: R_ref is the baseline, not a candidate for a robot). With
+    /// `reference_until_walks`, a policy that does not walk yet trains on in steps of a sixth of
+    /// R_ref's length, up to half as long again: the first iteration's teacher must walk.
+    /// Returns its record and its last evaluation's folder (`reference/eval_<iteration>`).
+    fn reference_stage(
+        &mut self,
+        pi_ref: Option<&str>,
+    ) -> Result<(CandidateRecord, PathBuf), RunError> {
+        let dir = self.out.join("reference");
+        let length = self.cfg.reference_target();
+        let step = (length / 6).max(1);
+        let most = if self.cfg.reference_until_walks {
+            length + length / 2
+        } else {
+            length
+        };
+        let mut target = length;
+        loop {
+            self.train_reference(&dir, target, pi_ref)?;
+            let eval = dir.join(format!("eval_{target}"));
+            let file = eval.join(anybipe_eval::evaluation::EVALUATION_FILE);
+            let mut light = None;
+            // A folder trained past `target` without its evaluation went on because it did not
+            // walk there; the policy of that iteration is gone, so it is not evaluated again.
+            if !file.exists() && trained_to(&dir) == target {
+                (self.observer).event(&format!(
+                    "reference reward: twin evaluation and SA of its policy at iteration {target}"
+                ));
+                let job = self.eval_job(
+                    &format!("eval_reference_{target}"),
+                    &dir.join("policy.onnx"),
+                    Path::new("reference"),
+                    &eval,
+                    &[],
+                    &self.out.join("logs"),
+                );
+                let what = Watched::stage(None, "eval", Some("reference"));
+                let (outcome, _) = self.run_one(job, what);
+                if !outcome.is_success() {
+                    light = Some(format!("evaluation failed: {}", outcome.describe()));
+                }
+            }
+            let ev = read_json::<anybipe_eval::Evaluation>(&file).ok();
+            let gait = ev.as_ref().and_then(|e| e.gait());
+            let walks = gait.is_some_and(|g| g.walks());
+            if !walks && target + step <= most {
+                (self.observer).event(&format!(
+                    "reference reward: at iteration {target} it {}: training on to {}",
+                    gait.map_or("was not measured in the twin".into(), |g| g.describe()),
+                    target + step
+                ));
+                target += step;
+                continue;
+            }
+            let sel = read_json::<serde_json::Value>(&dir.join("selection.json"))?;
+            let record = CandidateRecord {
+                name: "reference".into(),
+                category: "reference".into(),
+                trained_to: trained_to(&dir),
+                e_train: sel["e_train"].as_f64(),
+                score: sel["score"].as_f64(),
+                training: "complete".into(),
+                light: light.or_else(|| ev.as_ref().map(|e| e.light().name().to_string())),
+                reality: None,
+                gait,
+            };
+            (self.observer).event(&format!(
+                "reference reward: iteration {target}, SA {}, it {}",
+                record.light.as_deref().unwrap_or("not evaluated"),
+                gait.map_or("was not measured in the twin".into(), |g| g.describe())
+            ));
+            return Ok((record, eval));
+        }
+    }
+
+    /// Trains R_ref to `target` (nothing when it is there).
+    fn train_reference(
+        &mut self,
+        dir: &Path,
+        target: usize,
+        pi_ref: Option<&str>,
+    ) -> Result<(), RunError> {
+        if trained_to(dir) >= target {
+            return Ok(());
+        }
+        (self.observer).event(&format!("reference reward: training to iteration {target}"));
+        // It trains alone; training is deterministic at any thread count.
+        let threads = match self.cfg.reference_threads {
+            0 => self.scheduler.capacity().max(1),
+            n => n,
+        };
+        let args = self.train_args("reference", dir, target, pi_ref, threads);
+        let what = Watched {
+            dir: Some(dir.to_path_buf()),
+            from: trained_to(dir),
+            target: Some(target),
+            ..Watched::stage(None, "train", Some("reference"))
+        };
+        // One log per stretch: `train_reference`, then `train_reference_to_<target>`.
+        let name = match trained_to(dir) {
+            0 => "train_reference".to_string(),
+            _ => format!("train_reference_to_{target}"),
+        };
+        let mut job = self.job(&name, args, threads, &self.out.join("logs"));
+        // Its time limit grows with its length against a candidate's.
+        let scale = target as f64 / self.cfg.train_iterations as f64;
+        job.time_limit = Some(Duration::from_secs_f64(
+            self.cfg.time_limit_s as f64 * scale.max(1.0),
+        ));
+        let (outcome, log) = self.run_one(job, what);
+        if !outcome.is_success() {
+            return Err(RunError::Stage {
+                iteration: 0,
+                stage: "the reference reward's training",
+                cause: outcome.describe(),
+                log,
+            });
+        }
+        Ok(())
+    }
+
     /// Runs Algorithm 1 to the end (or continues it), writing `manifest.json` after every stage.
     pub fn run(&mut self) -> Result<Manifest, RunError> {
         std::fs::create_dir_all(&self.out).map_err(|e| file_err(&self.out, e))?;
@@ -524,34 +651,20 @@ impl<'a> Runner<'a> {
         let mut previous: Option<(PathBuf, String, PathBuf, PathBuf)> = None;
         // Its training failures (`training_failures.json`), fed back with them.
         let mut failures_file: Option<PathBuf> = None;
+        // R_ref's training and evaluation folders: the first iteration's feedback.
+        let mut reference_feedback: Option<(PathBuf, PathBuf)> = None;
+        // Whether pi_ref walks in the twin: a candidate that stands does not replace a teacher
+        // that walks (it would teach standing), and the run's best follows the same rule.
+        let mut teacher_walks = false;
+        let mut best_walks = false;
         if self.cfg.reference_first {
-            // R_ref first: the robot's human-engineered reward (pulled by the user's reference, if
-            // any), whose policy is the first pi_ref of the loop.
+            let (record, eval) = self.reference_stage(pi_ref.as_deref())?;
             let dir = self.out.join("reference");
-            let target = self.cfg.train_iterations;
-            if trained_to(&dir) < target {
-                (self.observer).event(&format!("reference reward: training to iteration {target}"));
-                // Its job's thread share, like a candidate's: one thread keeps it reproducible.
-                let threads = self.cfg.threads_per_job.max(1);
-                let args = self.train_args("reference", &dir, target, pi_ref.as_deref(), threads);
-                let what = Watched {
-                    dir: Some(dir.clone()),
-                    from: trained_to(&dir),
-                    target: Some(target),
-                    ..Watched::stage(None, "train", Some("reference"))
-                };
-                let job = self.job("train_reference", args, threads, &self.out.join("logs"));
-                let (outcome, log) = self.run_one(job, what);
-                if !outcome.is_success() {
-                    return Err(RunError::Stage {
-                        iteration: 0,
-                        stage: "the reference reward's training",
-                        cause: outcome.describe(),
-                        log,
-                    });
-                }
-            }
             pi_ref = Some(format!("onnx:{}", s(&dir.join("policy.onnx"))));
+            teacher_walks = record.gait.is_some_and(|g| g.walks());
+            reference_feedback = Some((dir, eval));
+            manifest.reference = Some(record);
+            write_json(&manifest_path, &manifest)?;
         }
         for i in 0..self.cfg.iterations {
             let dir = self.out.join(format!("iter_{i}"));
@@ -589,6 +702,11 @@ impl<'a> Runner<'a> {
                     }
                     if let Some(f) = &failures_file {
                         args.extend(["--training-failures".into(), s(f)]);
+                    }
+                } else if let Some((train, eval)) = &reference_feedback {
+                    args.extend(["--reference-run".into(), s(train)]);
+                    if eval.join("feedback.md").exists() {
+                        args.extend(["--evaluation".into(), s(eval)]);
                     }
                 }
                 let threads = self.cfg.threads_per_job.max(1);
@@ -782,14 +900,21 @@ impl<'a> Runner<'a> {
             let best_safe = choose_best_safe(&top, &records);
             if let Some(b) = &best_safe {
                 let policy = train_dir(b).join("policy.onnx");
-                pi_ref = Some(format!("onnx:{}", s(&policy)));
-                manifest.best = Some(Best {
-                    iteration: i,
-                    name: b.clone(),
-                    score: records[b].score.unwrap_or(f64::NAN),
-                    policy,
-                    reward: sources[b].clone(),
-                });
+                let walks = records[b].gait.is_some_and(|g| g.walks());
+                if walks || !teacher_walks {
+                    pi_ref = Some(format!("onnx:{}", s(&policy)));
+                    teacher_walks = walks;
+                }
+                if walks || !best_walks {
+                    best_walks = walks;
+                    manifest.best = Some(Best {
+                        iteration: i,
+                        name: b.clone(),
+                        score: records[b].score.unwrap_or(f64::NAN),
+                        policy,
+                        reward: sources[b].clone(),
+                    });
+                }
             }
             if let Some(b) = &best {
                 previous = Some((design.clone(), b.clone(), train_dir(b), eval_dir(b)));

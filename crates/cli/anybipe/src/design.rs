@@ -55,9 +55,15 @@ pub struct DesignArgs {
     /// Name of the best candidate of the previous round (its folder name).
     #[arg(long, requires = "previous")]
     best: Option<String>,
-    /// The `anybipe eval` folder of the best candidate's policy: its feedback.md (twin and reality
-    /// per-term gaps, unmeasurable terms, failed safety checks) goes into the feedback prompt.
-    #[arg(long, requires = "previous")]
+    /// The first iteration after the loop trained the robot's reference reward R_ref: that
+    /// training's run folder. The feedback prompt is compiled from it (with --evaluation, from its
+    /// policy's evaluation too), R_ref's code standing as the best so far.
+    #[arg(long, conflicts_with = "previous")]
+    reference_run: Option<PathBuf>,
+    /// The `anybipe eval` folder of the best candidate's policy (or of R_ref's, with
+    /// --reference-run): its feedback.md (twin and reality per-term gaps, unmeasurable terms,
+    /// failed safety checks) goes into the feedback prompt.
+    #[arg(long)]
     evaluation: Option<PathBuf>,
     /// The previous iteration's training failures (`anybipe run` writes `training_failures.json`:
     /// `[{"name", "cause"}]` for trainings that crashed, timed out or diverged); they go into the
@@ -122,8 +128,6 @@ fn feedback_context(
         })?;
     let best_code = std::fs::read_to_string(best_report.dir.join("source.rs"))
         .with_context(|| format!("reading the source of --best {best}"))?;
-    let reflection: Reflection = read_json(&trained.join(anybipe_train::trainer::REFLECTION_FILE))?;
-    let selection: serde_json::Value = read_json(&trained.join("selection.json"))?;
     let code_of = |dir: &Path| {
         std::fs::read_to_string(dir.join("source.rs")).unwrap_or_else(|_| "(no code)".into())
     };
@@ -160,6 +164,19 @@ fn feedback_context(
             });
         }
     }
+    trained_feedback(best_code, trained, evaluation, failures)
+}
+
+/// The feedback on one trained reward `best_code`: its training run's reflection and selection,
+/// and its evaluation's feedback when there is one.
+fn trained_feedback(
+    best_code: String,
+    trained: &Path,
+    evaluation: Option<&Path>,
+    failures: Vec<FailedCandidate>,
+) -> Result<FeedbackContext> {
+    let reflection: Reflection = read_json(&trained.join(anybipe_train::trainer::REFLECTION_FILE))?;
+    let selection: serde_json::Value = read_json(&trained.join("selection.json"))?;
     Ok(FeedbackContext {
         best_code,
         best_score: selection["score"].as_f64().unwrap_or(0.0),
@@ -178,6 +195,14 @@ fn feedback_context(
             None => None,
         },
         failures,
+    })
+}
+
+/// The robot's human-engineered reward R_ref, where the offline designer and `--reference-run`
+/// start from.
+fn reference_source(robot: &str) -> Result<&'static str> {
+    anybipe_rewards::reference::source_for_robot(robot).with_context(|| {
+        format!("robot `{robot}` has no reference reward (rewards/<robot>.rs) to start from")
     })
 }
 
@@ -237,14 +262,28 @@ pub fn run(args: DesignArgs) -> Result<()> {
         .with_context(|| format!("creating {}", prompt_dir.display()))?;
     std::fs::write(prompt_dir.join("system.md"), &system)?;
     std::fs::write(prompt_dir.join("task.md"), &task_text)?;
-    let feedback = match (&args.previous, &args.trained, &args.best) {
-        (Some(p), Some(t), Some(b)) => Some(feedback_context(
+    let feedback = match (
+        &args.previous,
+        &args.trained,
+        &args.best,
+        &args.reference_run,
+    ) {
+        (Some(p), Some(t), Some(b), _) => Some(feedback_context(
             p,
             t,
             b,
             args.evaluation.as_deref(),
             args.training_failures.as_deref(),
         )?),
+        (None, _, _, Some(r)) => Some(trained_feedback(
+            reference_source(&robot.name)?.to_string(),
+            r,
+            args.evaluation.as_deref(),
+            Vec::new(),
+        )?),
+        _ if args.evaluation.is_some() => {
+            bail!("--evaluation needs --previous (a later iteration) or --reference-run (R_ref's)")
+        }
         _ => None,
     };
     let last = match &feedback {
@@ -255,6 +294,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
                 "feedback prompt compiled from {} (written to {})",
                 args.trained
                     .as_ref()
+                    .or(args.reference_run.as_ref())
                     .map_or(String::new(), |t| t.display().to_string()),
                 prompt_dir.join("feedback.md").display()
             );
@@ -287,10 +327,13 @@ pub fn run(args: DesignArgs) -> Result<()> {
         println!(
             "no LLM configured: the offline designer proposes {k} candidates (no LLM is used)"
         );
-        let refs: Vec<(&str, &str)> = ["pointfoot", "h1", "humanoid12"]
-            .into_iter()
-            .filter_map(|r| anybipe_rewards::reference::source_for_robot(r).map(|s| (r, s)))
-            .collect();
+        // Its library: the catalog and the coding reference the LLM is shown (another robot's
+        // terms index joints this robot may not have: the smoke check would reject them).
+        let refs: Vec<(&str, &str)> = match &reference {
+            CodingReference::OwnRobot(src) => vec![(robot.name.as_str(), src.as_str())],
+            CodingReference::OtherRobot(name, src) => vec![(name.as_str(), src.as_str())],
+            CodingReference::None => Vec::new(),
+        };
         designer = Designer::new(args.seed, &refs);
         // Later iterations mutate the best candidate so far, guided by its reflection and by
         // what its evaluation said (SA's failed checks, the twin's tracking), as an LLM reads
@@ -303,15 +346,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
                     .as_deref()
                     .map(anybipe_llm::designer::Steering::from_feedback),
             ),
-            None => (
-                anybipe_rewards::reference::source_for_robot(&robot.name)
-                    .context(
-                        "the offline designer needs a reference reward of this robot to start from",
-                    )?
-                    .to_string(),
-                None,
-                None,
-            ),
+            None => (reference_source(&robot.name)?.to_string(), None, None),
         };
         if let Some(st) = &steering {
             println!(

@@ -24,7 +24,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "runs/run")]
     out: PathBuf,
     /// Continue the run in this folder with its own config (after a crash or kill at any point).
-    #[arg(long, conflicts_with_all = ["llm", "out", "preset", "iterations", "k", "train_iterations", "envs", "supervisor"])]
+    #[arg(long, conflicts_with_all = ["llm", "out", "preset", "iterations", "k", "train_iterations", "reference_iterations", "envs", "supervisor"])]
     resume: Option<PathBuf>,
     /// Override N (iterations).
     #[arg(long)]
@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// Override the training length of each candidate.
     #[arg(long)]
     train_iterations: Option<usize>,
+    /// Override the training length of the reference reward R_ref (trained first; its policy
+    /// is the first iteration's teacher). 0: as long as a candidate's.
+    #[arg(long)]
+    reference_iterations: Option<usize>,
     /// Override the envs per training.
     #[arg(long)]
     envs: Option<usize>,
@@ -91,6 +95,9 @@ pub fn run(args: RunArgs) -> Result<()> {
             }
             if let Some(t) = args.train_iterations {
                 loop_cfg.train_iterations = t;
+            }
+            if let Some(t) = args.reference_iterations {
+                loop_cfg.reference_iterations = t;
             }
             if let Some(e) = args.envs {
                 loop_cfg.envs = e;

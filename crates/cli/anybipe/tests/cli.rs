@@ -760,13 +760,15 @@ fn manifest_records(dir: &str) -> Vec<serde_json::Value> {
         .collect()
 }
 
-const RUN: [&str; 8] = [
+const RUN: [&str; 10] = [
     "--iterations",
     "2",
     "--k",
     "2",
     "--train-iterations",
     "4",
+    "--reference-iterations",
+    "6",
     "--envs",
     "8",
 ];
@@ -792,6 +794,26 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
         fb.contains("Homomorphic evaluation") && fb.contains("Safety check SA"),
         "{fb}"
     );
+    // The first iteration's prompt carries R_ref's training and evaluation (the loop trained it
+    // first, evaluated its policy in the twin, and recorded it in the manifest).
+    let fb = std::fs::read_to_string(Path::new(&whole).join("iter_0/design/prompts/feedback.md"))
+        .unwrap();
+    assert!(
+        fb.contains("Homomorphic evaluation") && fb.contains("pub fn "),
+        "{fb}"
+    );
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(Path::new(&whole).join("manifest.json")).unwrap())
+            .unwrap();
+    // A 6-iteration policy does not walk: R_ref trained on a sixth of its length at a time,
+    // evaluated each time, up to half as long again.
+    assert_eq!(m["reference"]["trained_to"], 9, "{m}");
+    for it in [6, 7, 8, 9] {
+        let e = Path::new(&whole).join(format!("reference/eval_{it}/evaluation.json"));
+        assert!(e.is_file(), "{}", e.display());
+    }
+    assert!(t.contains("reference reward: at iteration 6 it "), "{t}");
+    assert!(m["reference"]["light"].is_string(), "{m}");
     let want = manifest_records(&whole);
     assert_eq!(want.len(), 2);
     // A second run into the same folder is refused; --resume of a finished run does nothing new.
@@ -806,7 +828,10 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
     assert_eq!(manifest_records(&whole), want);
     // Killed while iteration 0 trains, and while iteration 1 runs: the resumed runs end where the
     // uninterrupted one did.
-    for (k, marker) in ["iter_0/train", "iter_1/design"].iter().enumerate() {
+    for (k, marker) in ["reference/eval_6", "iter_0/train", "iter_1/design"]
+        .iter()
+        .enumerate()
+    {
         let out = tmp(&format!("cli_run_killed{k}"));
         let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
             .args(["run", "--out", out.as_str()])
@@ -868,7 +893,7 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
             ),
         )
         + &format!(
-            "\n[loop]\nreference_first = true\nreference = \"pd\"\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
+            "\n[loop]\nreference_first = true\nreference = \"pd\"\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nreference_iterations = 4\nreference_until_walks = false\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
         );
     std::fs::write(&task, toml).unwrap();
     let out = format!("{dir}/run");
@@ -930,7 +955,9 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(
-        t.contains("E_train max (mean)") && t.contains("human-engineered reward: E_train 0."),
+        t.contains("E_train max (mean)")
+            && t.contains("human-engineered reward: E_train 0.")
+            && t.contains("trained first in this run, 4 iterations; SA "),
         "{t}"
     );
     let page = Path::new(&out).join("report.html");

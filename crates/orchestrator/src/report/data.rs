@@ -81,6 +81,8 @@ pub struct ReportData {
     pub iterations: Vec<IterationRow>,
     /// E_train of the human-engineered reward's training, when the run trained it.
     pub reference_e_train: Option<f64>,
+    /// R_ref's record (its length, SA light and twin gait), when the run evaluated it.
+    pub reference: Option<CandidateRecord>,
     pub reference_curve: Vec<(i64, f32)>,
     pub stages: Vec<StageRow>,
     /// Total elapsed (s) and training elapsed (s) of the run.
@@ -132,6 +134,24 @@ fn tokens(dir: &Path) -> Option<(u64, u64, usize, f64)> {
 }
 
 impl ReportData {
+    /// What R_ref's row says beside its E_train: how long it trained, SA, whether it walks.
+    pub fn reference_summary(&self) -> String {
+        match (&self.reference, self.reference_e_train) {
+            (Some(r), _) => {
+                let mut s = format!("trained first in this run, {} iterations", r.trained_to);
+                if let Some(l) = &r.light {
+                    s.push_str(&format!("; SA {l} in the twin"));
+                }
+                if let Some(g) = &r.gait {
+                    s.push_str(&format!("; it {}", g.describe()));
+                }
+                s
+            }
+            (None, Some(_)) => "trained first in this run".into(),
+            (None, None) => "not trained in this run (set reference_first = true in [loop])".into(),
+        }
+    }
+
     /// Reads a run folder (`manifest.json` must exist; everything else is optional).
     pub fn load(dir: &Path) -> Result<Self, ReportError> {
         let mpath = dir.join(MANIFEST_FILE);
@@ -192,8 +212,10 @@ impl ReportData {
             .as_ref()
             .and_then(|v| v["e_train"].as_f64());
         if let Some(v) = &reference_selection {
-            training_iterations += v["iteration"].as_u64().unwrap_or(0) as usize;
-            fixed_iterations += full;
+            // R_ref trains its own length, with or without a supervisor.
+            let n = v["iteration"].as_u64().unwrap_or(0) as usize;
+            training_iterations += n;
+            fixed_iterations += n;
         }
         let costs = Costs::load(dir);
         let stages = stage_rows(&costs);
@@ -249,6 +271,7 @@ impl ReportData {
             finished: manifest.finished,
             iterations,
             reference_e_train,
+            reference: manifest.reference.clone(),
             reference_curve: curve(&reference),
             stages,
             total_elapsed_s: costs.elapsed(|_| true),

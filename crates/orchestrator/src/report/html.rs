@@ -140,11 +140,7 @@ pub fn render_html(d: &ReportData) -> String {
     h.push_str(&format!(
         "<tr><td colspan=\"3\">human-engineered reward (R_ref)</td><td class=\"num\">{}</td><td colspan=\"2\">{}</td></tr></table>",
         num(d.reference_e_train, 4),
-        if d.reference_e_train.is_some() {
-            "trained first in this run"
-        } else {
-            "not trained in this run (set reference_first = true in [loop])"
-        }
+        escape(&d.reference_summary())
     ));
 
     // SA lights per candidate.

@@ -47,9 +47,10 @@ pub fn render_text(d: &ReportData) -> String {
         ));
     }
     s.push_str(&format!(
-        "human-engineered reward: E_train {}\n",
+        "human-engineered reward: E_train {} ({})\n",
         d.reference_e_train
-            .map_or("not trained in this run".into(), |e| format!("{e:.4}"))
+            .map_or("-".into(), |e| format!("{e:.4}")),
+        d.reference_summary()
     ));
     s.push_str(&format!(
         "training iterations: {} of {} at the fixed full length\n",
