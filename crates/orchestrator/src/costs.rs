@@ -44,7 +44,7 @@ impl Costs {
     /// Writes the ledger atomically into `dir`.
     pub fn write(&self, dir: &Path) -> std::io::Result<()> {
         let json = serde_json::to_vec_pretty(self).expect("serialisable");
-        anybipe_sim::codec::write_atomic(&dir.join(COSTS_FILE), &json)
+        anybipe_runfiles::write_atomic(&dir.join(COSTS_FILE), &json)
     }
 
     /// Elapsed time (s) the jobs that `keep` accepts took together: the union of their

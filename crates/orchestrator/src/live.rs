@@ -2,7 +2,7 @@
 //! jobs running now (per candidate: stage, training progress, env-steps/s) with an estimate of the
 //! time left in the iteration's training. The binary draws it (progress bars); the loop only
 //! collects it.
-use anybipe_train::progress::Progress;
+use anybipe_runfiles::Progress;
 
 /// One running job.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,6 +10,7 @@ use crate::costs::{Costs, StageCost};
 use crate::live::{JobView, LiveView, Observer, training_eta};
 use crate::scheduler::{Done, Job, Outcome, Scheduler, Wait};
 use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
+use anybipe_runfiles::{SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -126,13 +127,11 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> RunError {
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RunError> {
-    let bytes = std::fs::read(path).map_err(|e| file_err(path, e))?;
-    serde_json::from_slice(&bytes).map_err(|e| file_err(path, e))
+    anybipe_runfiles::read_json(path).map_err(|e| file_err(path, e))
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), RunError> {
-    let bytes = serde_json::to_vec_pretty(v).expect("serialisable");
-    anybipe_sim::codec::write_atomic(path, &bytes).map_err(|e| file_err(path, e))
+    anybipe_runfiles::write_json(path, v).map_err(|e| file_err(path, e))
 }
 
 /// Everything a run needs.
@@ -188,10 +187,12 @@ fn s(p: &Path) -> String {
 
 /// The iteration a training folder's last finished `anybipe train` reached (0: none).
 fn trained_to(dir: &Path) -> usize {
-    read_json::<serde_json::Value>(&dir.join("selection.json"))
-        .ok()
-        .and_then(|v| v["iteration"].as_u64())
-        .unwrap_or(0) as usize
+    selection(dir).map_or(0, |s| s.iteration)
+}
+
+/// A training folder's `selection.json` (none before its first `anybipe train` ended with a score).
+fn selection(dir: &Path) -> Result<Selection, RunError> {
+    read_json(&dir.join(SELECTION_FILE))
 }
 
 impl<'a> Runner<'a> {
@@ -318,10 +319,7 @@ impl<'a> Runner<'a> {
                 stage: w.stage.to_string(),
                 elapsed_s: elapsed.as_secs_f64(),
                 target: w.target,
-                progress: w
-                    .dir
-                    .as_deref()
-                    .and_then(anybipe_train::progress::Progress::read),
+                progress: w.dir.as_deref().and_then(anybipe_runfiles::Progress::read),
             });
         }
         let queued_iterations: usize = self
@@ -570,13 +568,13 @@ impl<'a> Runner<'a> {
                 target += step;
                 continue;
             }
-            let sel = read_json::<serde_json::Value>(&dir.join("selection.json"))?;
+            let sel = selection(&dir)?;
             let record = CandidateRecord {
                 name: "reference".into(),
                 category: "reference".into(),
                 trained_to: trained_to(&dir),
-                e_train: sel["e_train"].as_f64(),
-                score: sel["score"].as_f64(),
+                e_train: Some(sel.e_train),
+                score: Some(sel.score),
                 training: "complete".into(),
                 light: light.or_else(|| ev.as_ref().map(|e| e.light().name().to_string())),
                 reality: None,
@@ -819,21 +817,20 @@ impl<'a> Runner<'a> {
                 }
                 let mut progress: BTreeMap<String, Progress> = BTreeMap::new();
                 for name in alive.clone() {
-                    let sel =
-                        read_json::<serde_json::Value>(&train_dir(&name).join("selection.json"));
+                    let sel = selection(&train_dir(&name));
                     let rec = records.get_mut(&name).expect("a candidate of the round");
                     match sel {
                         Ok(v) => {
-                            rec.trained_to = v["iteration"].as_u64().unwrap_or(0) as usize;
-                            rec.e_train = v["e_train"].as_f64();
-                            rec.score = v["score"].as_f64();
+                            rec.trained_to = v.iteration;
+                            rec.e_train = Some(v.e_train);
+                            rec.score = Some(v.score);
                             progress.insert(
                                 name.clone(),
                                 Progress {
                                     e_train: rec.e_train,
-                                    noise_std: v["noise_std"].as_f64().unwrap_or(f64::NAN),
-                                    episode_steps: v["episode_steps"].as_f64().unwrap_or(0.0),
-                                    non_finite: !v["finite"].as_bool().unwrap_or(true),
+                                    noise_std: f64::from(v.noise_std),
+                                    episode_steps: f64::from(v.episode_steps),
+                                    non_finite: !v.finite,
                                 },
                             );
                         }
@@ -859,16 +856,19 @@ impl<'a> Runner<'a> {
                 }
             }
             // Trainings that crashed, timed out, diverged or never scored go back to the LLM.
-            let failed: Vec<serde_json::Value> = records
+            let failed: Vec<TrainingFailure> = records
                 .values()
                 .filter(|r| {
                     ["failed", "diverged", "no score"]
                         .iter()
                         .any(|p| r.training.starts_with(p))
                 })
-                .map(|r| serde_json::json!({ "name": r.name, "cause": r.training }))
+                .map(|r| TrainingFailure {
+                    name: r.name.clone(),
+                    cause: r.training.clone(),
+                })
                 .collect();
-            let file = dir.join("training_failures.json");
+            let file = dir.join(TRAINING_FAILURES_FILE);
             write_json(&file, &failed)?;
             failures_file = (!failed.is_empty()).then_some(file);
             // Selection: the top ceil(c_bs * K) by score go to the twin and SA.
@@ -951,7 +951,7 @@ impl<'a> Runner<'a> {
             std::fs::create_dir_all(&dest).map_err(|e| file_err(&dest, e))?;
             for (from, to) in [(&b.policy, "policy.onnx"), (&b.reward, "reward.rs")] {
                 let bytes = std::fs::read(from).map_err(|e| file_err(from, e))?;
-                anybipe_sim::codec::write_atomic(&dest.join(to), &bytes)
+                anybipe_runfiles::write_atomic(&dest.join(to), &bytes)
                     .map_err(|e| file_err(&dest.join(to), e))?;
             }
         }

@@ -143,9 +143,9 @@ fn feedback_context(
         })
         .collect();
     if let Some(file) = training_failures {
-        let list: Vec<serde_json::Value> = read_json(file)?;
+        let list: Vec<anybipe_runfiles::TrainingFailure> = read_json(file)?;
         for f in list {
-            let name = f["name"].as_str().unwrap_or_default().to_string();
+            let name = f.name;
             let Some(c) = round.candidates.iter().find(|c| c.name == name) else {
                 bail!(
                     "--training-failures {}: no candidate `{name}` in {}",
@@ -158,7 +158,7 @@ fn feedback_context(
                 category: "training".into(),
                 feedback: format!(
                     "It compiled and passed the smoke check, but its training ended early: {}",
-                    f["cause"].as_str().unwrap_or("no cause recorded")
+                    f.cause
                 ),
                 code: code_of(&c.dir),
             });
@@ -175,13 +175,14 @@ fn trained_feedback(
     evaluation: Option<&Path>,
     failures: Vec<FailedCandidate>,
 ) -> Result<FeedbackContext> {
-    let reflection: Reflection = read_json(&trained.join(anybipe_train::trainer::REFLECTION_FILE))?;
-    let selection: serde_json::Value = read_json(&trained.join("selection.json"))?;
+    let reflection: Reflection = read_json(&trained.join(anybipe_runfiles::REFLECTION_FILE))?;
+    let selection: anybipe_runfiles::Selection =
+        read_json(&trained.join(anybipe_runfiles::SELECTION_FILE))?;
     Ok(FeedbackContext {
         best_code,
-        best_score: selection["score"].as_f64().unwrap_or(0.0),
+        best_score: selection.score,
         reflection,
-        e_train: selection["e_train"].as_f64().unwrap_or(0.0),
+        e_train: selection.e_train,
         evaluation: match evaluation {
             Some(dir) => {
                 let file = dir.join(anybipe_eval::evaluation::FEEDBACK_FILE);

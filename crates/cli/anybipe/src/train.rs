@@ -207,7 +207,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     );
     let summary = trainer.run(&mut |log| {
         // Best effort: the live view of `anybipe run` reads it; training goes on without it.
-        let _ = anybipe_train::progress::Progress::of(log).write(&args.out);
+        let _ = anybipe_train::progress::of(log).write(&args.out);
         bar.set_position(log.iteration as u64);
         bar.set_message(format!(
             "{:>7.0} steps/s  reward {:>8.2}  ep len {:>6.1}  success {:.3}  std {:.2}",
@@ -305,20 +305,18 @@ fn report_selection(
     .iter()
     .all(|x| x.is_finite());
     // The run's state at its end, for the loop's training supervisor.
-    let json = serde_json::json!({
-        "e_train": e_train,
-        "score": score,
-        "c_e": selection.c_e,
-        "c_obs": selection.obs,
-        "metrics": metrics,
-        "iteration": l.iteration,
-        "noise_std": l.mean_std,
-        "episode_steps": l.mean_episode_length,
-        "finite": finite,
-    });
-    let path = out.join("selection.json");
-    anybipe_sim::codec::write_atomic(&path, serde_json::to_string_pretty(&json)?.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
+    let json = anybipe_runfiles::Selection {
+        e_train,
+        score,
+        c_e: selection.c_e,
+        c_obs: selection.obs.clone(),
+        metrics,
+        iteration: l.iteration,
+        noise_std: l.mean_std,
+        episode_steps: l.mean_episode_length,
+        finite,
+    };
+    anybipe_runfiles::write_json(&out.join(anybipe_runfiles::SELECTION_FILE), &json)?;
     println!(
         "reward reflection (ten samples of every term): {}",
         out.join(anybipe_train::trainer::REFLECTION_FILE).display()

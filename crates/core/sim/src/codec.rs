@@ -142,25 +142,8 @@ impl Codec for String {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let tmp = dir.join(format!(
-        ".{}.part",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
-    ));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
-}
+/// The run files' one atomic write (temporary file, fsync, rename, folder fsync).
+pub use anybipe_runfiles::write_atomic;
 
 #[cfg(test)]
 mod tests {

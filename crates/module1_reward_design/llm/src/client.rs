@@ -87,9 +87,7 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LlmError> {
         path: path.to_path_buf(),
         source: e,
     };
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    anybipe_runfiles::write_atomic(path, bytes).map_err(io)
 }
 
 impl LlmClient {

@@ -20,7 +20,7 @@ use std::time::Instant;
 /// Episodes kept for the rolling means of the logs (rsl_rl keeps 100).
 const WINDOW: usize = 100;
 /// The run folder's reward reflection (ten samples of every term over the run), kept up to date.
-pub const REFLECTION_FILE: &str = "reward_reflection.json";
+pub use anybipe_runfiles::REFLECTION_FILE;
 
 /// How to run.
 #[derive(Debug, Clone, Default)]

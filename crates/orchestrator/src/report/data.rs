@@ -107,10 +107,6 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
     }
 }
 
-fn json(path: &Path) -> Option<serde_json::Value> {
-    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
-}
-
 /// `Train/mean_success` of a training folder (empty without event files).
 fn curve(dir: &Path) -> Vec<(i64, f32)> {
     read_scalars(dir)
@@ -207,15 +203,13 @@ impl ReportData {
             });
         }
         let reference = dir.join("reference");
-        let reference_selection = json(&reference.join("selection.json"));
-        let reference_e_train = reference_selection
-            .as_ref()
-            .and_then(|v| v["e_train"].as_f64());
+        let reference_selection: Option<anybipe_runfiles::Selection> =
+            anybipe_runfiles::read_json(&reference.join(anybipe_runfiles::SELECTION_FILE)).ok();
+        let reference_e_train = reference_selection.as_ref().map(|v| v.e_train);
         if let Some(v) = &reference_selection {
             // R_ref trains its own length, with or without a supervisor.
-            let n = v["iteration"].as_u64().unwrap_or(0) as usize;
-            training_iterations += n;
-            fixed_iterations += n;
+            training_iterations += v.iteration;
+            fixed_iterations += v.iteration;
         }
         let costs = Costs::load(dir);
         let stages = stage_rows(&costs);
