@@ -50,6 +50,13 @@ pub struct LoopConfig {
     /// candidate that would leave a slot idle continues: no wall time, more CPU time).
     #[serde(default)]
     pub fill_waves: bool,
+    /// The supervisor stops a training as diverged when its action std falls below this
+    /// (collapsed exploration) ...
+    #[serde(default = "default_min_std")]
+    pub divergence_min_std: f64,
+    /// ... or its mean episode is at most this many steps (stuck falling at once).
+    #[serde(default = "default_min_episode_steps")]
+    pub divergence_min_episode_steps: f64,
     /// Train the robot's reference reward first and use its policy as pi_ref.
     pub reference_first: bool,
     /// Training iterations of the reference reward R_ref (0: `train_iterations`). Its policy is
@@ -80,6 +87,14 @@ pub struct LoopConfig {
     /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`); empty: none.
     #[serde(default)]
     pub deploy_hook: String,
+}
+
+fn default_min_std() -> f64 {
+    crate::supervisor::Divergence::default().min_std
+}
+
+fn default_min_episode_steps() -> f64 {
+    crate::supervisor::Divergence::default().min_episode_steps
 }
 
 /// The two presets.
@@ -117,6 +132,8 @@ impl Preset {
                 rungs: 2,
                 keep: 0.5,
                 fill_waves: false,
+                divergence_min_std: default_min_std(),
+                divergence_min_episode_steps: default_min_episode_steps(),
                 reference_first: true,
                 reference_iterations: 3000,
                 reference_until_walks: true,

@@ -106,7 +106,9 @@ pub fn choose_best_safe(
         .filter(|n| {
             records
                 .get(*n)
-                .is_some_and(|r| matches!(r.light.as_deref(), Some("green") | Some("yellow")))
+                .and_then(|r| r.light.as_deref())
+                .and_then(anybipe_eval::safety::Light::from_name)
+                .is_some_and(anybipe_eval::safety::Light::deployable)
         })
         .collect();
     let walks = |n: &&&String| records[**n].gait.is_some_and(|g| g.walks());
@@ -460,7 +462,6 @@ impl<'a> Runner<'a> {
         e: &Path,
         logs: &Path,
     ) -> (Option<String>, Option<String>) {
-        use anybipe_eval::safety::Light;
         let file = e.join("evaluation.json");
         if !file.exists() && policy.exists() {
             (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
@@ -477,7 +478,7 @@ impl<'a> Runner<'a> {
             return (None, None);
         };
         let twin_light = ev.light();
-        if twin_light == Light::Red {
+        if !twin_light.deployable() {
             let why = "not deployed: failed SA in the twin".to_string();
             return (Some(twin_light.name().into()), Some(why));
         }
@@ -841,8 +842,11 @@ impl<'a> Runner<'a> {
                         }
                     }
                 }
-                let decisions =
-                    supervisor::decide(&supervision, &Divergence::default(), &rungs, r, &progress);
+                let divergence = Divergence {
+                    min_std: self.cfg.divergence_min_std,
+                    min_episode_steps: self.cfg.divergence_min_episode_steps,
+                };
+                let decisions = supervisor::decide(&supervision, &divergence, &rungs, r, &progress);
                 for (name, d) in decisions {
                     let rec = records.get_mut(&name).expect("a candidate of the round");
                     match d {

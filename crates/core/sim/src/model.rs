@@ -1,7 +1,7 @@
 //! Builds the MuJoCo model of a task: the robot (MJCF or URDF) plus floating base, torque motors,
 //! locked joints and the terrain, all through MuJoCo's model editing, and resolves every name in the
 //! robot file to an index.
-use crate::config::{RobotConfig, TaskConfig, TerrainKind};
+use crate::config::{RobotConfig, TaskConfig};
 use crate::error::{Result, SimError};
 use crate::terrain::Terrain;
 use mujoco_rs::mujoco_c::{mjtEq, mjtJoint, mjtTrn};
@@ -306,11 +306,6 @@ impl RobotModel {
     /// Number of actuated joints.
     pub fn num_dof(&self) -> usize {
         self.joints.len()
-    }
-
-    /// Whether the ground is a height field.
-    pub fn is_heightfield(task: &TaskConfig) -> bool {
-        task.terrain.kind == TerrainKind::Grid
     }
 }
 

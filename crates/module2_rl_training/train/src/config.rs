@@ -1,4 +1,5 @@
-//! The `[train]` section of a task file. Defaults are rsl_rl's (anchors.md); every key is logged at the
+//! The `[train]` section of a task file. Defaults are rsl_rl's (its `OnPolicyRunner` and `PPO`, as
+//! legged_gym's `LeggedRobotCfgPPO` sets them); every key is logged at the
 //! start of a run; unknown keys are errors that name the task file.
 use crate::error::TrainError;
 use crate::nn::Activation;
@@ -46,8 +47,11 @@ impl Default for TrainConfig {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PolicyConfig {
+    /// Hidden layer widths of the actor (the exported policy).
     pub actor_hidden_dims: Vec<usize>,
+    /// Hidden layer widths of the critic (training only).
     pub critic_hidden_dims: Vec<usize>,
+    /// Activation of every hidden layer (`elu`, `relu`, `tanh`, ...; rsl_rl's `activation`).
     pub activation: Activation,
     /// Initial standard deviation of the Gaussian policy (one learned std per action).
     pub init_noise_std: f32,
@@ -77,17 +81,29 @@ pub enum Schedule {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct AlgorithmConfig {
+    /// Weight of the value loss against the surrogate.
     pub value_loss_coef: f32,
+    /// Clip the value prediction's change like the policy ratio (PPO2's value clipping).
     pub use_clipped_value_loss: bool,
+    /// PPO's epsilon: the probability ratio is clipped to [1 - eps, 1 + eps].
     pub clip_param: f32,
+    /// Weight of the entropy bonus (higher: the action noise shrinks more slowly).
     pub entropy_coef: f32,
+    /// Passes over the rollout per iteration.
     pub num_learning_epochs: usize,
+    /// Minibatches per pass (each is the rollout's samples / this many).
     pub num_mini_batches: usize,
+    /// Adam's step size (the start value under the adaptive schedule).
     pub learning_rate: f32,
+    /// How the step size moves: `adaptive` (by the policy's KL) or `fixed`.
     pub schedule: Schedule,
+    /// Discount factor.
     pub gamma: f32,
+    /// GAE's lambda.
     pub lam: f32,
+    /// The KL per minibatch step that the adaptive schedule aims at.
     pub desired_kl: f32,
+    /// Global gradient norm clip.
     pub max_grad_norm: f32,
     /// Normalise advantages over the rollout.
     pub normalize_advantage: bool,
@@ -113,7 +129,10 @@ impl Default for AlgorithmConfig {
     }
 }
 
-/// The teacher term `beta * KL[pi_ref || pi_theta]` (the paper's cold-start remedy).
+/// The teacher term `beta * KL[pi_ref || pi_theta]` (the paper's cold-start remedy). With a
+/// reference that gives one action per state (its mean), the KL is, up to a constant the policy
+/// cannot change, the Gaussian negative log-likelihood of that action under pi_theta: the code
+/// computes that NLL.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceConfig {

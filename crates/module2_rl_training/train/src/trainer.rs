@@ -317,7 +317,8 @@ impl Trainer {
         let (no, nc) = (self.rollout.num_obs, self.rollout.num_critic_obs);
         let sigma: Vec<f32> = self.ac.log_std().iter().map(|l| l.exp()).collect();
         self.rollout.sigma.clone_from(&sigma);
-        let log_norm: f32 = self.ac.log_std().iter().sum::<f32>() + na as f32 * 0.918_938_5;
+        let log_norm: f32 =
+            self.ac.log_std().iter().sum::<f32>() + na as f32 * crate::ppo::LN_SQRT_2PI;
         let mut finished_sums: Vec<f64> = vec![0.0; self.env.term_names().len()];
         let mut finished_monitor: Vec<f64> = vec![0.0; monitor::NAMES.len()];
         let mut finished = 0usize;

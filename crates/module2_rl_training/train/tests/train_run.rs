@@ -214,16 +214,22 @@ fn the_pd_balance_controller_steps_toward_the_fall() {
         .iter()
         .position(|j| j.name == "hip_L_joint")
         .unwrap();
+    let mut checked = 0;
     for e in 0..8 {
         let pitch = env.state(e).base_euler[1];
         let cmd = out[e * 6 + hip];
         if pitch.abs() > 0.05 {
+            checked += 1;
             assert!(
                 cmd * pitch < 0.0,
                 "env {e}: pitch {pitch} needs a hip command against it, got {cmd}"
             );
         }
     }
+    assert!(
+        checked > 0,
+        "no env tilted past 0.05 rad: nothing was checked"
+    );
 }
 
 #[test]

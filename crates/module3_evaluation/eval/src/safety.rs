@@ -55,6 +55,18 @@ impl Light {
             Light::Red => "red",
         }
     }
+
+    /// The light a [`Light::name`] names.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Light::Green, Light::Yellow, Light::Red]
+            .into_iter()
+            .find(|l| l.name() == name)
+    }
+
+    /// Passed SA's base level: the policy may go to a robot.
+    pub fn deployable(self) -> bool {
+        self != Light::Red
+    }
 }
 
 /// One check, quantified.
@@ -84,14 +96,6 @@ pub struct Verdict {
 }
 
 impl Verdict {
-    /// Passed the base level (deployable).
-    pub fn base_passed(&self) -> bool {
-        self.light != Light::Red
-    }
-    /// Passed both levels (safe).
-    pub fn strict_passed(&self) -> bool {
-        self.light == Light::Green
-    }
     /// The checks that failed.
     pub fn failed(&self) -> impl Iterator<Item = &Check> {
         self.checks.iter().filter(|c| c.status == Status::Failed)

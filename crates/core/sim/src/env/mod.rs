@@ -19,7 +19,6 @@ use anybipe_state::State;
 use mujoco_rs::prelude::*;
 use rayon::prelude::*;
 use slot::Slot;
-use std::path::Path;
 use std::sync::Arc;
 
 /// Version tag of env snapshots.
@@ -78,12 +77,6 @@ pub struct LocomotionEnv {
 }
 
 impl LocomotionEnv {
-    /// Loads a task file (and its robot) and builds the environment.
-    pub fn from_task_file(path: &Path) -> Result<Self> {
-        let (task, robot) = TaskConfig::load(path)?;
-        Self::new(task, robot)
-    }
-
     /// Builds the environment of a parsed task.
     pub fn new(task: TaskConfig, robot: RobotConfig) -> Result<Self> {
         let terrain = Terrain::new(&task.terrain);
@@ -506,8 +499,8 @@ mod tests {
     use super::*;
 
     fn rough_env() -> LocomotionEnv {
-        let root =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../tasks/pointfoot_rough.toml");
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../tasks/pointfoot_rough.toml");
         let (mut t, r) = TaskConfig::load(&root).expect("shipped task");
         t.env.num_envs = 4;
         t.env.threads = 1;

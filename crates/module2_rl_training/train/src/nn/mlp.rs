@@ -26,16 +26,6 @@ impl Activation {
             Activation::Relu => relu(x),
         }
     }
-
-    /// The derivative of the activation, written in terms of its OUTPUT `y`.
-    #[inline(always)]
-    pub fn derivative_from_output(self, y: f32) -> f32 {
-        match self {
-            Activation::Elu => elu_grad(y),
-            Activation::Tanh => tanh_grad(y),
-            Activation::Relu => relu_grad(y),
-        }
-    }
 }
 
 /// How many threads the matrix products (and the large element-wise passes) may use.
@@ -270,15 +260,6 @@ impl Mlp {
             off = bo + o;
             (wo, bo, i, o)
         })
-    }
-
-    /// Floating-point operations of one forward pass over `batch` rows, counting 2 per
-    /// multiply-add of the matrix products (bias and activation not counted).
-    pub fn forward_flops(&self, batch: usize) -> f64 {
-        self.sizes
-            .windows(2)
-            .map(|w| 2.0 * batch as f64 * w[0] as f64 * w[1] as f64)
-            .sum()
     }
 
     /// Largest hidden width (0 for a network without hidden layers).

@@ -4,7 +4,7 @@
 use super::actor_critic::ActorCritic;
 use crate::nn::{Par, Workspace};
 
-const LN_SQRT_2PI: f32 = 0.918_938_5;
+pub(crate) const LN_SQRT_2PI: f32 = 0.918_938_5;
 
 /// One minibatch, already gathered into contiguous rows.
 #[derive(Debug, Clone, Default)]

@@ -1,6 +1,7 @@
 //! PPO as rsl_rl runs it, with the paper's teacher term.
 mod actor_critic;
 mod loss;
+pub(crate) use loss::LN_SQRT_2PI;
 mod storage;
 mod update;
 
