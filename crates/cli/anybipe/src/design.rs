@@ -209,6 +209,9 @@ fn reference_source(robot: &str) -> Result<&'static str> {
 
 /// Runs `anybipe design`.
 pub fn run(args: DesignArgs) -> Result<()> {
+    if args.evaluation.is_some() && args.previous.is_none() && args.reference_run.is_none() {
+        bail!("--evaluation needs --previous (a later iteration) or --reference-run (R_ref's)");
+    }
     let path = crate::simulate::resolve(&args.task);
     let (mut task, robot) = TaskConfig::load(&path)?;
     let mut cfg = LlmConfig::from_task(&path, task.llm.as_ref())?;
@@ -282,9 +285,6 @@ pub fn run(args: DesignArgs) -> Result<()> {
             args.evaluation.as_deref(),
             Vec::new(),
         )?),
-        _ if args.evaluation.is_some() => {
-            bail!("--evaluation needs --previous (a later iteration) or --reference-run (R_ref's)")
-        }
         _ => None,
     };
     let last = match &feedback {

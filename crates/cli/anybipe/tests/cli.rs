@@ -544,6 +544,21 @@ fn design_without_an_llm_uses_the_offline_designer_and_says_so() {
         src.starts_with("//! Written by anybipe's offline designer (no LLM was used)"),
         "{src}"
     );
+    // An evaluation says nothing without the training it belongs to.
+    let o = anybipe(&[
+        "design",
+        "--k",
+        "2",
+        "--out",
+        out.as_str(),
+        "--evaluation",
+        "x",
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("--evaluation needs --previous"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
