@@ -10,7 +10,10 @@ use crate::costs::{Costs, StageCost};
 use crate::live::{JobView, LiveView, Observer, training_eta};
 use crate::scheduler::{Done, Job, Outcome, Scheduler, Wait};
 use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
-use anybipe_runfiles::{SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure};
+use anybipe_eval::evaluation::{EVALUATION_FILE, FEEDBACK_FILE};
+use anybipe_runfiles::{
+    POLICY_FILE, SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -462,7 +465,7 @@ impl<'a> Runner<'a> {
         e: &Path,
         logs: &Path,
     ) -> (Option<String>, Option<String>) {
-        let file = e.join("evaluation.json");
+        let file = e.join(EVALUATION_FILE);
         if !file.exists() && policy.exists() {
             (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
             let job = self.eval_job(&format!("eval_{name}"), policy, reward, e, &[], logs);
@@ -535,7 +538,7 @@ impl<'a> Runner<'a> {
         loop {
             self.train_reference(&dir, target, pi_ref)?;
             let eval = dir.join(format!("eval_{target}"));
-            let file = eval.join(anybipe_eval::evaluation::EVALUATION_FILE);
+            let file = eval.join(EVALUATION_FILE);
             let mut light = None;
             // A folder trained past `target` without its evaluation went on because it did not
             // walk there; the policy of that iteration is gone, so it is not evaluated again.
@@ -545,7 +548,7 @@ impl<'a> Runner<'a> {
                 ));
                 let job = self.eval_job(
                     &format!("eval_reference_{target}"),
-                    &dir.join("policy.onnx"),
+                    &dir.join(POLICY_FILE),
                     Path::new("reference"),
                     &eval,
                     &[],
@@ -559,11 +562,10 @@ impl<'a> Runner<'a> {
             }
             let ev = read_json::<anybipe_eval::Evaluation>(&file).ok();
             let gait = ev.as_ref().and_then(|e| e.gait());
-            let walks = gait.is_some_and(|g| g.walks());
-            if !walks && target + step <= most {
+            let moved = gait.map_or("was not measured in the twin".into(), |g| g.describe());
+            if !gait.is_some_and(|g| g.walks()) && target + step <= most {
                 (self.observer).event(&format!(
-                    "reference reward: at iteration {target} it {}: training on to {}",
-                    gait.map_or("was not measured in the twin".into(), |g| g.describe()),
+                    "reference reward: at iteration {target} it {moved}: training on to {}",
                     target + step
                 ));
                 target += step;
@@ -573,7 +575,7 @@ impl<'a> Runner<'a> {
             let record = CandidateRecord {
                 name: "reference".into(),
                 category: "reference".into(),
-                trained_to: trained_to(&dir),
+                trained_to: sel.iteration,
                 e_train: Some(sel.e_train),
                 score: Some(sel.score),
                 training: "complete".into(),
@@ -582,9 +584,8 @@ impl<'a> Runner<'a> {
                 gait,
             };
             (self.observer).event(&format!(
-                "reference reward: iteration {target}, SA {}, it {}",
+                "reference reward: iteration {target}, SA {}, it {moved}",
                 record.light.as_deref().unwrap_or("not evaluated"),
-                gait.map_or("was not measured in the twin".into(), |g| g.describe())
             ));
             return Ok((record, eval));
         }
@@ -597,7 +598,8 @@ impl<'a> Runner<'a> {
         target: usize,
         pi_ref: Option<&str>,
     ) -> Result<(), RunError> {
-        if trained_to(dir) >= target {
+        let from = trained_to(dir);
+        if from >= target {
             return Ok(());
         }
         (self.observer).event(&format!("reference reward: training to iteration {target}"));
@@ -609,12 +611,12 @@ impl<'a> Runner<'a> {
         let args = self.train_args("reference", dir, target, pi_ref, threads);
         let what = Watched {
             dir: Some(dir.to_path_buf()),
-            from: trained_to(dir),
+            from,
             target: Some(target),
             ..Watched::stage(None, "train", Some("reference"))
         };
         // One log per stretch: `train_reference`, then `train_reference_to_<target>`.
-        let name = match trained_to(dir) {
+        let name = match from {
             0 => "train_reference".to_string(),
             _ => format!("train_reference_to_{target}"),
         };
@@ -659,7 +661,7 @@ impl<'a> Runner<'a> {
         if self.cfg.reference_first {
             let (record, eval) = self.reference_stage(pi_ref.as_deref())?;
             let dir = self.out.join("reference");
-            pi_ref = Some(format!("onnx:{}", s(&dir.join("policy.onnx"))));
+            pi_ref = Some(format!("onnx:{}", s(&dir.join(POLICY_FILE))));
             teacher_walks = record.gait.is_some_and(|g| g.walks());
             reference_feedback = Some((dir, eval));
             manifest.reference = Some(record);
@@ -696,7 +698,7 @@ impl<'a> Runner<'a> {
                         "--best".into(),
                         best.clone(),
                     ]);
-                    if eval.join("feedback.md").exists() {
+                    if eval.join(FEEDBACK_FILE).exists() {
                         args.extend(["--evaluation".into(), s(eval)]);
                     }
                     if let Some(f) = &failures_file {
@@ -704,7 +706,7 @@ impl<'a> Runner<'a> {
                     }
                 } else if let Some((train, eval)) = &reference_feedback {
                     args.extend(["--reference-run".into(), s(train)]);
-                    if eval.join("feedback.md").exists() {
+                    if eval.join(FEEDBACK_FILE).exists() {
                         args.extend(["--evaluation".into(), s(eval)]);
                     }
                 }
@@ -769,6 +771,10 @@ impl<'a> Runner<'a> {
                 },
             };
             let rungs = supervisor::rungs(&supervision, self.cfg.train_iterations);
+            let divergence = Divergence {
+                min_std: self.cfg.divergence_min_std,
+                min_episode_steps: self.cfg.divergence_min_episode_steps,
+            };
             let mut alive: Vec<String> = sources.keys().cloned().collect();
             for (r, &target) in rungs.iter().enumerate() {
                 // Survivors of the later rungs still train their increments.
@@ -842,10 +848,6 @@ impl<'a> Runner<'a> {
                         }
                     }
                 }
-                let divergence = Divergence {
-                    min_std: self.cfg.divergence_min_std,
-                    min_episode_steps: self.cfg.divergence_min_episode_steps,
-                };
                 let decisions = supervisor::decide(&supervision, &divergence, &rungs, r, &progress);
                 for (name, d) in decisions {
                     let rec = records.get_mut(&name).expect("a candidate of the round");
@@ -888,22 +890,21 @@ impl<'a> Runner<'a> {
                 .collect();
             let eval_dir = |name: &str| dir.join("eval").join(name);
             for name in &top {
-                let policy = train_dir(name).join("policy.onnx");
+                let policy = train_dir(name).join(POLICY_FILE);
                 let (light, reality) =
                     self.evaluate(i, name, &policy, &sources[name], &eval_dir(name), &logs);
                 let rec = records.get_mut(name).expect("a candidate of the round");
                 rec.light = light;
                 rec.reality = reality;
-                rec.gait = read_json::<anybipe_eval::Evaluation>(
-                    &eval_dir(name).join(anybipe_eval::evaluation::EVALUATION_FILE),
-                )
-                .ok()
-                .and_then(|e| e.gait());
+                rec.gait =
+                    read_json::<anybipe_eval::Evaluation>(&eval_dir(name).join(EVALUATION_FILE))
+                        .ok()
+                        .and_then(|e| e.gait());
             }
             let best = scored.first().map(|(n, _)| n.clone());
             let best_safe = choose_best_safe(&top, &records);
             if let Some(b) = &best_safe {
-                let policy = train_dir(b).join("policy.onnx");
+                let policy = train_dir(b).join(POLICY_FILE);
                 let walks = records[b].gait.is_some_and(|g| g.walks());
                 if walks || !teacher_walks {
                     pi_ref = Some(format!("onnx:{}", s(&policy)));
@@ -953,7 +954,7 @@ impl<'a> Runner<'a> {
         if let Some(b) = &manifest.best {
             let dest = self.out.join("best");
             std::fs::create_dir_all(&dest).map_err(|e| file_err(&dest, e))?;
-            for (from, to) in [(&b.policy, "policy.onnx"), (&b.reward, "reward.rs")] {
+            for (from, to) in [(&b.policy, POLICY_FILE), (&b.reward, "reward.rs")] {
                 let bytes = std::fs::read(from).map_err(|e| file_err(from, e))?;
                 anybipe_runfiles::write_atomic(&dest.join(to), &bytes)
                     .map_err(|e| file_err(&dest.join(to), e))?;
