@@ -10,10 +10,11 @@ use crate::costs::{Costs, StageCost};
 use crate::live::{JobView, LiveView, Observer, training_eta};
 use crate::scheduler::{Done, Job, Outcome, Scheduler, Wait};
 use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
-use anybipe_eval::evaluation::{EVALUATION_FILE, FEEDBACK_FILE};
+use anybipe_runfiles::evaluation::{EVALUATION_FILE, FEEDBACK_FILE};
 use anybipe_runfiles::{
     POLICY_FILE, SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure,
 };
+use anybipe_stages::{DesignArgs, EvalArgs, Stage, TrainArgs};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -57,7 +58,7 @@ pub struct CandidateRecord {
     /// How its policy moved in the twin (tracked against commanded forward velocity, survival),
     /// when it was evaluated: a policy that passes SA but stands still is not the best.
     #[serde(default)]
-    pub gait: Option<anybipe_eval::Gait>,
+    pub gait: Option<anybipe_runfiles::evaluation::Gait>,
 }
 
 /// One iteration's record.
@@ -110,8 +111,8 @@ pub fn choose_best_safe(
             records
                 .get(*n)
                 .and_then(|r| r.light.as_deref())
-                .and_then(anybipe_eval::safety::Light::from_name)
-                .is_some_and(anybipe_eval::safety::Light::deployable)
+                .and_then(anybipe_runfiles::evaluation::Light::from_name)
+                .is_some_and(anybipe_runfiles::evaluation::Light::deployable)
         })
         .collect();
     let walks = |n: &&&String| records[**n].gait.is_some_and(|g| g.walks());
@@ -228,40 +229,29 @@ impl<'a> Runner<'a> {
 
     /// `anybipe train` of `reward` (`reference` or a file) into `out` up to `target`, continuing
     /// a checkpoint that is there, pulled by `pi_ref` (a `--reference` spec) when there is one.
-    fn train_args(
+    fn train_stage(
         &self,
         reward: &str,
         out: &Path,
         target: usize,
         pi_ref: Option<&str>,
         threads: usize,
-    ) -> Vec<String> {
-        let mut args: Vec<String> = vec![
-            "train".into(),
-            "--task".into(),
-            s(&self.task),
-            "--reward".into(),
-            reward.to_string(),
-            "--out".into(),
-            s(out),
-            "--iterations".into(),
-            target.to_string(),
-            "--threads".into(),
-            threads.max(1).to_string(),
-        ];
-        if self.cfg.envs > 0 {
-            args.extend(["--envs".into(), self.cfg.envs.to_string()]);
-        }
-        if anybipe_train::checkpoint::Checkpoint::latest(out).is_some() {
-            args.push("--resume".into());
-        }
-        if let Some(p) = pi_ref {
-            args.extend(["--reference".into(), p.to_string()]);
-        }
-        args
+    ) -> Stage {
+        let mut a = TrainArgs::new(self.task.clone(), reward.to_string(), out.to_path_buf());
+        a.iterations = Some(target);
+        a.threads = Some(threads.max(1));
+        a.envs = (self.cfg.envs > 0).then_some(self.cfg.envs);
+        a.resume = anybipe_runfiles::checkpoints::latest_checkpoint(out).is_some();
+        a.reference = pi_ref.map(str::to_string);
+        Stage::Train(a)
     }
 
-    fn job(&self, name: &str, args: Vec<String>, threads: usize, logs: &Path) -> Job {
+    /// A job that runs `stage` with the `anybipe` binary.
+    fn job(&self, name: &str, stage: &Stage, threads: usize, logs: &Path) -> Job {
+        self.job_with_args(name, stage.to_args(), threads, logs)
+    }
+
+    fn job_with_args(&self, name: &str, args: Vec<String>, threads: usize, logs: &Path) -> Job {
         Job {
             name: name.to_string(),
             program: self.exe.clone(),
@@ -374,7 +364,7 @@ impl<'a> Runner<'a> {
                 (self.observer).event(&format!(
                     "iteration {i}: deployment hook for {name} (passed SA in the twin)"
                 ));
-                let mut job = self.job(
+                let mut job = self.job_with_args(
                     &format!("deploy_{name}"),
                     vec!["-c".into(), self.cfg.deploy_hook.clone()],
                     1,
@@ -436,21 +426,15 @@ impl<'a> Runner<'a> {
         logs: &[PathBuf],
         log_dir: &Path,
     ) -> Job {
-        let mut args = vec![
-            "eval".into(),
-            s(policy),
-            "--task".into(),
-            s(&self.task),
-            "--reward".into(),
+        let mut a = EvalArgs::new(
+            Some(policy.to_path_buf()),
+            self.task.clone(),
             s(reward),
-            "--out".into(),
-            s(out),
-            "--overwrite".into(),
-        ];
-        for l in logs {
-            args.extend(["--log".into(), s(l)]);
-        }
-        self.job(job, args, 1, log_dir)
+            out.to_path_buf(),
+        );
+        a.logs = logs.to_vec();
+        a.overwrite = true;
+        self.job(job, &Stage::Eval(a), 1, log_dir)
     }
 
     /// Twin evaluation and SA of one selected candidate (skipped when its evaluation exists),
@@ -477,7 +461,7 @@ impl<'a> Runner<'a> {
                 );
             }
         }
-        let Ok(ev) = read_json::<anybipe_eval::Evaluation>(&file) else {
+        let Ok(ev) = read_json::<anybipe_runfiles::evaluation::Evaluation>(&file) else {
             return (None, None);
         };
         let twin_light = ev.light();
@@ -507,7 +491,7 @@ impl<'a> Runner<'a> {
                 ));
             }
         }
-        match read_json::<anybipe_eval::Evaluation>(&file) {
+        match read_json::<anybipe_runfiles::evaluation::Evaluation>(&file) {
             Ok(ev) if !ev.reality.is_empty() => (
                 Some(ev.light().name().into()),
                 Some(format!("{} real-robot log(s) evaluated", ev.reality.len())),
@@ -560,7 +544,7 @@ impl<'a> Runner<'a> {
                     light = Some(format!("evaluation failed: {}", outcome.describe()));
                 }
             }
-            let ev = read_json::<anybipe_eval::Evaluation>(&file).ok();
+            let ev = read_json::<anybipe_runfiles::evaluation::Evaluation>(&file).ok();
             let gait = ev.as_ref().and_then(|e| e.gait());
             let moved = gait.map_or("was not measured in the twin".into(), |g| g.describe());
             if !gait.is_some_and(|g| g.walks()) && target + step <= most {
@@ -608,7 +592,7 @@ impl<'a> Runner<'a> {
             0 => self.scheduler.capacity().max(1),
             n => n,
         };
-        let args = self.train_args("reference", dir, target, pi_ref, threads);
+        let stage = self.train_stage("reference", dir, target, pi_ref, threads);
         let what = Watched {
             dir: Some(dir.to_path_buf()),
             from,
@@ -620,7 +604,7 @@ impl<'a> Runner<'a> {
             0 => "train_reference".to_string(),
             _ => format!("train_reference_to_{target}"),
         };
-        let mut job = self.job(&name, args, threads, &self.out.join("logs"));
+        let mut job = self.job(&name, &stage, threads, &self.out.join("logs"));
         // Its time limit grows with its length against a candidate's.
         let scale = target as f64 / self.cfg.train_iterations as f64;
         job.time_limit = Some(Duration::from_secs_f64(
@@ -673,47 +657,25 @@ impl<'a> Runner<'a> {
             let design = dir.join("design");
             if !design.join("round.json").exists() {
                 (self.observer).event(&format!("iteration {i}: design round (K = {})", self.cfg.k));
-                let mut args: Vec<String> = vec![
-                    "design".into(),
-                    "--task".into(),
-                    s(&self.task),
-                    "--k".into(),
-                    self.cfg.k.to_string(),
-                    "--temperature".into(),
-                    self.cfg.temperature.to_string(),
-                    "--seed".into(),
-                    (self.cfg.seed + i as u64).to_string(),
-                    "--out".into(),
-                    s(&design),
-                ];
-                if let Some(llm) = &self.llm {
-                    args.extend(["--llm".into(), llm.clone()]);
-                }
+                let mut a = DesignArgs::new(self.task.clone(), design.clone());
+                a.k = Some(self.cfg.k);
+                a.temperature = Some(self.cfg.temperature);
+                a.seed = self.cfg.seed + i as u64;
+                a.llm = self.llm.clone();
                 if let Some((pd, best, train, eval)) = &previous {
-                    args.extend([
-                        "--previous".into(),
-                        s(pd),
-                        "--trained".into(),
-                        s(train),
-                        "--best".into(),
-                        best.clone(),
-                    ]);
-                    if eval.join(FEEDBACK_FILE).exists() {
-                        args.extend(["--evaluation".into(), s(eval)]);
-                    }
-                    if let Some(f) = &failures_file {
-                        args.extend(["--training-failures".into(), s(f)]);
-                    }
+                    a.previous = Some(pd.clone());
+                    a.trained = Some(train.clone());
+                    a.best = Some(best.clone());
+                    a.evaluation = eval.join(FEEDBACK_FILE).exists().then(|| eval.clone());
+                    a.training_failures = failures_file.clone();
                 } else if let Some((train, eval)) = &reference_feedback {
-                    args.extend(["--reference-run".into(), s(train)]);
-                    if eval.join(FEEDBACK_FILE).exists() {
-                        args.extend(["--evaluation".into(), s(eval)]);
-                    }
+                    a.reference_run = Some(train.clone());
+                    a.evaluation = eval.join(FEEDBACK_FILE).exists().then(|| eval.clone());
                 }
                 let threads = self.cfg.threads_per_job.max(1);
-                let mut job = self.job("design", args, threads, &logs);
+                let mut job = self.job("design", &Stage::Design(a), threads, &logs);
                 // The design stage alone talks to the LLM: it alone gets the key.
-                job.pass_env = anybipe_llm::config::design_env_vars(&self.task);
+                job.pass_env = anybipe_stages::env::design_env_vars(&self.task);
                 let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "design", None));
                 if !outcome.is_success() {
                     return Err(RunError::Stage {
@@ -724,7 +686,7 @@ impl<'a> Runner<'a> {
                     });
                 }
             }
-            let round: anybipe_llm::round::RoundReport = read_json(&design.join("round.json"))?;
+            let round: anybipe_runfiles::round::RoundReport = read_json(&design.join("round.json"))?;
             let mut records: BTreeMap<String, CandidateRecord> = round
                 .candidates
                 .iter()
@@ -793,7 +755,7 @@ impl<'a> Runner<'a> {
                     if trained_to(&t) >= target {
                         continue;
                     }
-                    let args = self.train_args(
+                    let stage = self.train_stage(
                         &s(&sources[name]),
                         &t,
                         target,
@@ -802,7 +764,7 @@ impl<'a> Runner<'a> {
                     );
                     let job = self.job(
                         &format!("train_{name}"),
-                        args,
+                        &stage,
                         self.cfg.threads_per_job,
                         &logs,
                     );
@@ -897,7 +859,7 @@ impl<'a> Runner<'a> {
                 rec.light = light;
                 rec.reality = reality;
                 rec.gait =
-                    read_json::<anybipe_eval::Evaluation>(&eval_dir(name).join(EVALUATION_FILE))
+                    read_json::<anybipe_runfiles::evaluation::Evaluation>(&eval_dir(name).join(EVALUATION_FILE))
                         .ok()
                         .and_then(|e| e.gait());
             }
@@ -979,7 +941,7 @@ mod tests {
             training: "complete".into(),
             light: light.map(String::from),
             reality: None,
-            gait: forward.map(|f| anybipe_eval::Gait {
+            gait: forward.map(|f| anybipe_runfiles::evaluation::Gait {
                 forward: f,
                 commanded: 1.0,
                 survived_s: 40.0,

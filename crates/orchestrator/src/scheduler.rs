@@ -25,7 +25,7 @@ pub struct Job {
     /// Extra environment variables.
     pub env: Vec<(String, String)>,
     /// Variables passed through from the loop's own environment by name, besides
-    /// [`anybipe_candidates::environment::KEPT`] (the design stage's LLM key): a job starts from
+    /// [`anybipe_stages::env::KEPT`] (the design stage's LLM key): a job starts from
     /// a cleared environment, so a training that runs a candidate's code never sees a key.
     pub pass_env: Vec<String>,
     /// Keep the loop's whole environment instead: only for the user's own command (the
@@ -220,8 +220,7 @@ fn spawn(job: &Job, device: Option<&str>) -> Result<Child, String> {
     let mut cmd = Command::new(&job.program);
     if !job.inherit_env {
         let pass: Vec<&str> = job.pass_env.iter().map(String::as_str).collect();
-        cmd.env_clear()
-            .envs(anybipe_candidates::environment::kept(&pass));
+        cmd.env_clear().envs(anybipe_stages::env::kept(&pass));
     }
     cmd.args(&job.args)
         .stdin(Stdio::null())

@@ -175,7 +175,7 @@ fn a_job_starts_from_a_cleared_environment_with_only_kept_and_passed_variables()
         .lines()
         .filter_map(|l| l.split_once('=').map(|(k, _)| k))
         .collect();
-    let kept = anybipe_candidates::environment::KEPT;
+    let kept = anybipe_stages::env::KEPT;
     for n in &names {
         assert!(
             kept.contains(n)
@@ -199,11 +199,11 @@ fn only_the_design_stage_is_given_llm_keys_and_the_task_names_its_own() {
     let d = dir("design-env");
     let task = d.join("task.toml");
     std::fs::write(&task, "[llm]\napi_key_env = \"LAB_LLM_KEY\"\n").unwrap();
-    let vars = anybipe_llm::config::design_env_vars(&task);
+    let vars = anybipe_stages::env::design_env_vars(&task);
     assert_eq!(vars, ["OPENAI_API_KEY", "ANTHROPIC_API_KEY", "LAB_LLM_KEY"]);
     assert!(
         vars.iter()
-            .all(|v| !anybipe_candidates::environment::KEPT.contains(&v.as_str())),
+            .all(|v| !anybipe_stages::env::KEPT.contains(&v.as_str())),
         "a key must never be among the variables every stage keeps"
     );
 }

@@ -10,70 +10,9 @@ use anybipe_llm::round::{Source, run_round};
 use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
 use anybipe_rewards::reflection::Reflection;
 use anybipe_sim::{LocomotionEnv, TaskConfig};
+use anybipe_stages::DesignArgs;
 use anyhow::{Context, Result, bail};
-use std::path::{Path, PathBuf};
-
-/// Arguments of `anybipe design`.
-#[derive(clap::Args)]
-pub struct DesignArgs {
-    /// Task file; its [llm] section configures the model (absent: the offline designer).
-    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
-    task: PathBuf,
-    /// Round folder: compiled prompts, the LLM's requests and answers (replayed on a rerun),
-    /// one folder per candidate, round.json.
-    #[arg(long, default_value = "runs/design")]
-    out: PathBuf,
-    /// Model as <provider>:<model>, provider `openai` (any OpenAI-compatible server) or `anthropic`;
-    /// `offline` forces the offline designer. Overrides the task's [llm].
-    #[arg(long)]
-    llm: Option<String>,
-    /// Base URL of the server (overrides [llm] base_url).
-    #[arg(long)]
-    base_url: Option<String>,
-    /// Candidates (overrides [llm] k).
-    #[arg(long)]
-    k: Option<usize>,
-    /// Sampling temperature (overrides [llm] temperature; the paper's 0.4).
-    #[arg(long)]
-    temperature: Option<f64>,
-    /// Most tokens per answer (overrides [llm] max_tokens).
-    #[arg(long)]
-    max_tokens: Option<u32>,
-    /// Seconds per request before it is retried (overrides [llm] timeout_s).
-    #[arg(long)]
-    timeout: Option<f64>,
-    /// Repair requests per failed candidate.
-    #[arg(long, default_value_t = 1)]
-    repairs: usize,
-    /// A later iteration: the previous round's folder (its round.json and candidates). Needs
-    /// --trained and --best; the feedback prompt is compiled from them.
-    #[arg(long, requires_all = ["trained", "best"])]
-    previous: Option<PathBuf>,
-    /// The `anybipe train` run folder of the best candidate (reward_reflection.json, selection.json).
-    #[arg(long, requires = "previous")]
-    trained: Option<PathBuf>,
-    /// Name of the best candidate of the previous round (its folder name).
-    #[arg(long, requires = "previous")]
-    best: Option<String>,
-    /// The first iteration after the loop trained the robot's reference reward R_ref: that
-    /// training's run folder. The feedback prompt is compiled from it (with --evaluation, from its
-    /// policy's evaluation too), R_ref's code standing as the best so far.
-    #[arg(long, conflicts_with = "previous")]
-    reference_run: Option<PathBuf>,
-    /// The `anybipe eval` folder of the best candidate's policy (or of R_ref's, with
-    /// --reference-run): its feedback.md (twin and reality per-term gaps, unmeasurable terms,
-    /// failed safety checks) goes into the feedback prompt.
-    #[arg(long)]
-    evaluation: Option<PathBuf>,
-    /// The previous iteration's training failures (`anybipe run` writes `training_failures.json`:
-    /// `[{"name", "cause"}]` for trainings that crashed, timed out or diverged); they go into the
-    /// feedback prompt with the candidates that failed before training.
-    #[arg(long, requires = "previous")]
-    training_failures: Option<PathBuf>,
-    /// Seed of the offline designer.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-}
+use std::path::Path;
 
 fn task_context(task: &TaskConfig, env: &LocomotionEnv) -> TaskContext {
     let robot = env.robot();

@@ -2,51 +2,15 @@
 //! (F and SA), printing Table 2 and the safety verdict and writing the evaluation folder.
 use anybipe_eval::evaluation::{EVALUATION_FILE, FEEDBACK_FILE, TABLE_FILE};
 use anybipe_eval::homomorphic::TermReads;
-use anybipe_eval::{Request, evaluate};
+use anybipe_eval::{EvaluationFiles, Request, evaluate};
+use anybipe_policy::OnnxPolicy;
 use anybipe_rewards::reflection::Reflection;
 use anybipe_sim::{RewardFn, TaskConfig};
-use anybipe_train::onnx::OnnxPolicy;
+use anybipe_stages::EvalArgs;
 use anybipe_train::trainer::REFLECTION_FILE;
 use anyhow::{Context, Result, bail};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
-
-/// Arguments of `anybipe eval`.
-#[derive(clap::Args)]
-pub struct EvalArgs {
-    /// The policy (ONNX, as `anybipe train` exports it) to run in the twin. Optional with --log:
-    /// then only the logs are evaluated.
-    policy: Option<PathBuf>,
-    /// Task file: its [twin], [mapping] and [safety] sections configure the evaluation.
-    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
-    task: PathBuf,
-    /// Reward whose terms are re-measured: `reference` (the robot's human-engineered reward) or a
-    /// reward source file (*.rs), compiled and loaded inside the sandbox as for training.
-    #[arg(long, default_value = "reference")]
-    reward: String,
-    /// A real robot's state-tracker log (MCAP, docs/state-tracker-log.md); may be repeated.
-    #[arg(long = "log")]
-    logs: Vec<PathBuf>,
-    /// The training run folder, for the training column (its reward_reflection.json); default:
-    /// the policy's folder when it has one.
-    #[arg(long)]
-    training: Option<PathBuf>,
-    /// Terrain scenarios of the twin, comma-separated (`flat`, a tile type, `all`); overrides
-    /// [twin] terrains.
-    #[arg(long)]
-    terrains: Option<String>,
-    /// Evaluation folder (twin logs twin_<terrain>.mcap, evaluation.json, table2.md, feedback.md).
-    #[arg(long, default_value = "runs/eval")]
-    out: PathBuf,
-    /// Instead of one evaluation: the twin once matched to training, once per difference of
-    /// [twin] switched on alone, and once with all, to see which difference breaks the policy
-    /// (flat ground; writes sweep.md and sweep.json).
-    #[arg(long, requires = "policy", conflicts_with = "logs")]
-    sweep: bool,
-    /// Replace an evaluation already in --out (otherwise it is kept and the command refuses).
-    #[arg(long)]
-    overwrite: bool,
-}
 
 /// The reward and what each of its terms reads.
 fn reward_for(
@@ -94,13 +58,6 @@ fn reward_for(
         64,
     )?;
     Ok((reward, reads))
-}
-
-impl EvalArgs {
-    /// The `--reward` argument as given.
-    pub fn reward(&self) -> &str {
-        &self.reward
-    }
 }
 
 /// Runs `anybipe eval`.

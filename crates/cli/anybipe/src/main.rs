@@ -29,17 +29,17 @@ enum Command {
     Sim(simulate::SimArgs),
     /// Train a policy with PPO (rsl_rl defaults) on a task and reward; writes checkpoints,
     /// TensorBoard logs and an ONNX policy to --out.
-    Train(train::TrainArgs),
+    Train(anybipe_stages::TrainArgs),
     /// Export a training checkpoint (model_<it>.ckpt) to the ONNX policy that `train` writes at
     /// its end (input `obs`, output `actions`, observation normaliser folded in).
     Export(export::ExportArgs),
     /// One round of LLM reward design on a task: prompts, K candidates from the LLM (or the offline
     /// designer without one), extraction, validation, compilation, smoke check, one repair, SR.
-    Design(design::DesignArgs),
+    Design(anybipe_stages::DesignArgs),
     /// Evaluate a policy outside training: run the ONNX policy in the sim-to-sim twin and read real
     /// robots' logs, re-measure every reward term there (the homomorphic estimator F), apply the
     /// safety criterion SA (red, yellow, green) and write Table 2 and the feedback for the LLM.
-    Eval(eval::EvalArgs),
+    Eval(anybipe_stages::EvalArgs),
     /// The closed loop (paper Algorithm 1): N iterations of K candidates from the LLM (or the
     /// offline designer), trained in parallel worker processes under the supervisor, the top share
     /// evaluated in the twin with SA, the best safe policy as the next reference; resumable.
@@ -80,10 +80,9 @@ Joint-indexed vectors follow the robot file's `joints` order; foot-indexed ones 
 /// Whether the command will load candidate code into this process (`train`/`eval` with a
 /// reward file): such a process must not have a secret in its environment.
 fn loads_candidate_code(command: &Command) -> bool {
-    let file = |reward: &str| reward.ends_with(".rs");
     match command {
-        Command::Train(a) => file(a.reward()),
-        Command::Eval(a) => file(a.reward()),
+        Command::Train(a) => a.loads_candidate_code(),
+        Command::Eval(a) => a.loads_candidate_code(),
         _ => false,
     }
 }

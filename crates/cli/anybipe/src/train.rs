@@ -2,56 +2,13 @@
 use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
 use anybipe_rewards::selection::SelectionConfig;
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
+use anybipe_stages::TrainArgs;
 use anybipe_train::reference::from_spec;
 use anybipe_train::{TrainOptions, Trainer};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
-
-/// Arguments of `anybipe train`.
-#[derive(clap::Args)]
-pub struct TrainArgs {
-    /// Task file (TOML); its [train] section holds the PPO hyperparameters (rsl_rl defaults).
-    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
-    task: PathBuf,
-    /// Reward: `reference` for the robot's human-engineered reward (rewards/<robot>.rs), or a
-    /// reward source file (*.rs, see `anybipe reward form`): it is validated, compiled into
-    /// <out>/reward/, and loaded only after this process has entered the sandbox (writable: --out).
-    #[arg(long, default_value = "reference")]
-    reward: String,
-    /// Reference policy for the teacher term: onnx:<file>, checkpoint:<file>, sine or pd.
-    #[arg(long)]
-    reference: Option<String>,
-    /// Run folder (checkpoints model_<it>.ckpt, TensorBoard events, policy.onnx).
-    #[arg(long, default_value = "runs/train")]
-    out: PathBuf,
-    /// Continue from the latest checkpoint in --out.
-    #[arg(long)]
-    resume: bool,
-    /// Iterations (overrides [train] max_iterations).
-    #[arg(long)]
-    iterations: Option<usize>,
-    /// Number of envs (overrides env.num_envs).
-    #[arg(long)]
-    envs: Option<usize>,
-    /// Threads (overrides env.threads; 0: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Seed of the env and the networks (overrides env.seed).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Stop as soon as E_train per episode (rolling mean over 100 episodes) reaches this value,
-    /// and print the wall time, iterations and env steps it took (the time-to-walk benchmark).
-    #[arg(long, value_name = "E_TRAIN")]
-    until_success: Option<f32>,
-    /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
-    #[arg(long)]
-    cpu_limit: Option<u64>,
-    /// Address space (GiB) the sandboxed run may use with a compiled reward.
-    #[arg(long, default_value_t = 64)]
-    memory_limit_gib: u64,
-}
 
 fn reward_for(
     args: &TrainArgs,
@@ -131,13 +88,6 @@ fn candidate_reward(
         println!("warning ({}): {}", w.kind, w.message);
     }
     Ok(reward)
-}
-
-impl TrainArgs {
-    /// The `--reward` argument as given.
-    pub fn reward(&self) -> &str {
-        &self.reward
-    }
 }
 
 /// Runs `anybipe train`.

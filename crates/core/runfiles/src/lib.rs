@@ -4,6 +4,10 @@
 //! file is written by the one [`write_atomic`]. The crate is light on purpose (serde only): the
 //! loop reads these files without linking MuJoCo or the networks.
 mod atomic;
+pub mod checkpoints;
+pub mod evaluation;
+pub mod ledger;
+pub mod round;
 
 pub use atomic::{RunFileError, read_json, write_atomic, write_json};
 use serde::{Deserialize, Serialize};

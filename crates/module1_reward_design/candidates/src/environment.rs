@@ -3,41 +3,8 @@
 //! cleared environment plus [`KEPT`]: names that configure the toolchain, the terminal and the
 //! thread count, never credentials. Only the design stage sees an LLM key (the loop passes it by
 //! name); the smoke worker gets nothing at all.
-use std::ffi::OsString;
 
-/// Variables a training or evaluation process may keep: the compiler's location (rustup needs
-/// `HOME` or `RUSTUP_HOME`), locale and terminal, thread and device counts, anybipe's own
-/// settings. Nothing here holds a secret; a key, a token or a proxy password is never in it.
-pub const KEPT: &[&str] = &[
-    "PATH",
-    "HOME",
-    "RUSTUP_HOME",
-    "RUSTUP_TOOLCHAIN",
-    "CARGO_HOME",
-    "ANYBIPE_RUSTC",
-    "ANYBIPE_THREADS",
-    "ANYBIPE_GPUS",
-    "RAYON_NUM_THREADS",
-    "CUDA_VISIBLE_DEVICES",
-    "TMPDIR",
-    "LANG",
-    "LC_ALL",
-    "LC_CTYPE",
-    "TZ",
-    "TERM",
-    "COLUMNS",
-    "NO_COLOR",
-    "RUST_BACKTRACE",
-    "RUST_MIN_STACK",
-];
-
-/// The variables of this process that [`KEPT`] (or `extra`) names, in [`KEPT`]'s order.
-pub fn kept(extra: &[&str]) -> Vec<(OsString, OsString)> {
-    KEPT.iter()
-        .chain(extra)
-        .filter_map(|k| std::env::var_os(k).map(|v| (OsString::from(k), v)))
-        .collect()
-}
+pub use anybipe_stages::env::{KEPT, kept};
 
 /// The names of this process's variables that a candidate's process would not get.
 pub fn dropped(extra: &[&str]) -> Vec<String> {

@@ -3,8 +3,8 @@
 //! candidate's files stay in its own folder `<out>/<name>/`.
 use crate::compile::{self, StateLib, Toolchain};
 use crate::error::CandidateError;
-use crate::feedback::{Category, Warning};
-use crate::smoke::{SmokeReport, SmokeSettings};
+use crate::feedback::Category;
+use crate::smoke::SmokeSettings;
 use crate::validate::validate;
 use crate::worker::{Job, WorkerCommand, smoke_in_worker};
 use anybipe_sim::codec::write_atomic;
@@ -67,52 +67,7 @@ impl BatchOptions {
     }
 }
 
-/// Everything known about one candidate after the batch.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CandidateReport {
-    /// The candidate's (sanitised) name.
-    pub name: String,
-    /// Its folder.
-    pub dir: PathBuf,
-    /// The outcome.
-    pub category: Category,
-    /// Its terms (empty when it failed validation).
-    pub terms: Vec<String>,
-    /// The feedback text for the next prompt.
-    pub feedback: String,
-    /// rustc's wall time (s), when it was compiled.
-    pub compile_seconds: Option<f64>,
-    /// The compiled library, when there is one.
-    pub library: Option<PathBuf>,
-    /// The smoke check, when it ran to the end.
-    pub smoke: Option<SmokeReport>,
-    /// Warnings of a runnable candidate.
-    pub warnings: Vec<Warning>,
-}
-
-impl CandidateReport {
-    /// The line of the feedback that says most: the first problem (without the stage's preamble),
-    /// or that the smoke check passed.
-    pub fn headline(&self) -> &str {
-        self.feedback
-            .lines()
-            .map(|l| {
-                l.trim()
-                    .trim_start_matches("The smoke check (random actions) stopped the candidate: ")
-            })
-            .find(|l| {
-                !l.is_empty()
-                    && !l.starts_with("The candidate was rejected")
-                    && !l.starts_with("rustc rejected")
-                    && !l.starts_with("The smoke check passed")
-            })
-            .unwrap_or(if self.category.is_runnable() {
-                "smoke check passed"
-            } else {
-                ""
-            })
-    }
-}
+pub use anybipe_runfiles::round::CandidateReport;
 
 /// The batch's outcome with its timings.
 #[derive(Debug, Clone, Serialize, Deserialize)]

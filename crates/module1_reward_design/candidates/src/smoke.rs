@@ -31,52 +31,7 @@ impl Default for SmokeSettings {
 /// A term is "dominant" when its mean magnitude exceeds the median of the others' by this factor.
 pub const DOMINANCE_RATIO: f64 = 1000.0;
 
-/// One term's values over the rollout.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TermStats {
-    /// The term.
-    pub name: String,
-    /// Mean value per step (scale included, not times dt).
-    pub mean: f64,
-    /// Smallest value.
-    pub min: f64,
-    /// Largest value.
-    pub max: f64,
-    /// Mean magnitude.
-    pub mean_abs: f64,
-}
-
-/// What the smoke check found.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SmokeReport {
-    /// `Runnable`, `Panic` or `NonFinite`.
-    pub category: Category,
-    /// The problem that stopped the candidate, in words.
-    pub problem: Option<String>,
-    /// Per-term statistics (of the steps evaluated).
-    pub terms: Vec<TermStats>,
-    /// Constant and dominant terms.
-    pub warnings: Vec<Warning>,
-    /// Evaluations done (steps x envs).
-    pub evaluations: usize,
-}
-
-impl SmokeReport {
-    /// The feedback text for the next prompt.
-    pub fn feedback(&self) -> String {
-        let mut text = match &self.problem {
-            Some(p) => format!("The smoke check (random actions) stopped the candidate: {p}\n"),
-            None => format!(
-                "The smoke check passed ({} evaluations of random-action states).\n",
-                self.evaluations
-            ),
-        };
-        for w in &self.warnings {
-            text.push_str(&format!("  warning ({}): {}\n", w.kind, w.message));
-        }
-        text
-    }
-}
+pub use anybipe_runfiles::round::{SmokeReport, TermStats};
 
 #[derive(Clone, Copy)]
 struct Acc {

@@ -184,7 +184,7 @@ impl LlmClient {
         let mut ledger = self.ledger.lock().expect("no panics hold the lock");
         ledger.record(&self.prices, &self.cfg.model, usage, replayed);
         let json = serde_json::to_vec_pretty(&*ledger).expect("ledger serialises");
-        write_atomic(&self.dir.join("ledger.json"), &json)
+        write_atomic(&self.dir.join(crate::ledger::LEDGER_FILE), &json)
     }
 
     /// One request for `n` answers (sample index `sample` keys the cache), replayed when cached.

@@ -98,21 +98,7 @@ impl Default for LlmConfig {
     }
 }
 
-/// The variables a design stage of the task at `task` may need beyond the kept ones: the key
-/// of either provider (`--llm` can switch it) and the task's own `[llm] api_key_env`. Only the
-/// design stage is given them; training and evaluation, which run candidates' code, never are.
-pub fn design_env_vars(task: &Path) -> Vec<String> {
-    let mut vars = vec![
-        "OPENAI_API_KEY".to_string(),
-        "ANTHROPIC_API_KEY".to_string(),
-    ];
-    let own = std::fs::read_to_string(task)
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("llm")?.get("api_key_env")?.as_str().map(String::from));
-    vars.extend(own.filter(|v| !v.is_empty()));
-    vars
-}
+pub use anybipe_stages::env::design_env_vars;
 
 impl LlmConfig {
     /// Parses the `[llm]` table of the task file at `path` (absent: all defaults).

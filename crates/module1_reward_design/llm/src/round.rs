@@ -11,7 +11,6 @@ use anybipe_candidates::{
     BatchOptions, CandidateError, CandidateInput, CandidateReport, Category, check_batch,
 };
 use anybipe_rewards::reflection::Reflection;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Where the candidates come from.
@@ -31,37 +30,7 @@ pub enum Source<'a> {
     },
 }
 
-/// The round's outcome.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct RoundReport {
-    /// `llm:<model>` or `offline designer (no LLM)`.
-    pub source: String,
-    /// Candidates asked for.
-    pub k: usize,
-    /// Final reports, one per candidate (after repair).
-    pub candidates: Vec<CandidateReport>,
-    /// Runnable candidates before repair.
-    pub runnable_before: usize,
-    /// Runnable candidates after repair.
-    pub runnable_after: usize,
-    /// Repair requests made.
-    pub repairs: usize,
-    /// The ledger's one-line summary, when an LLM was asked.
-    pub ledger: Option<String>,
-    /// Requests that failed for good.
-    pub errors: Vec<String>,
-}
-
-impl RoundReport {
-    /// The paper's SR before and after repair.
-    pub fn success_rates(&self) -> (f64, f64) {
-        let k = self.k.max(1) as f64;
-        (
-            self.runnable_before as f64 / k,
-            self.runnable_after as f64 / k,
-        )
-    }
-}
+pub use anybipe_runfiles::round::{ROUND_FILE, RoundReport};
 
 fn no_code_report(name: &str, dir: &Path, feedback: String) -> CandidateReport {
     CandidateReport {

@@ -15,10 +15,7 @@ pub const NAMES: [&str; 4] = [
     "gt_success",
 ];
 
-/// Share of the commanded forward velocity a policy must track outside training to count as
-/// walking (the twin's `Gait::walks`, and the bar below which the offline designer strengthens
-/// tracking): below it a policy that passes SA is one that stands in place.
-pub const WALKING_TRACKING: f64 = 0.7;
+pub use anybipe_runfiles::evaluation::WALKING_TRACKING;
 
 /// Index of the success term (the environment estimator E_train's per-step value).
 pub const SUCCESS: usize = 3;

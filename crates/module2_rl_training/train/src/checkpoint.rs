@@ -60,7 +60,7 @@ fn get_mlp(r: &mut Reader) -> Result<Mlp, CodecError> {
 impl Checkpoint {
     /// File name of the checkpoint after `iteration` iterations (rsl_rl's `model_<it>`).
     pub fn file_name(iteration: usize) -> String {
-        format!("model_{iteration}.ckpt")
+        anybipe_runfiles::checkpoints::checkpoint_file(iteration)
     }
 
     /// Writes the checkpoint atomically.
@@ -150,20 +150,7 @@ impl Checkpoint {
 
     /// The checkpoint with the most iterations in `dir`, if any.
     pub fn latest(dir: &Path) -> Option<PathBuf> {
-        let entries = std::fs::read_dir(dir).ok()?;
-        entries
-            .filter_map(|e| e.ok())
-            .filter_map(|e| {
-                let name = e.file_name().into_string().ok()?;
-                let it: usize = name
-                    .strip_prefix("model_")?
-                    .strip_suffix(".ckpt")?
-                    .parse()
-                    .ok()?;
-                Some((it, e.path()))
-            })
-            .max_by_key(|(it, _)| *it)
-            .map(|(_, p)| p)
+        anybipe_runfiles::checkpoints::latest_checkpoint(dir)
     }
 }
 

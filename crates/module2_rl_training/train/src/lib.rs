@@ -11,10 +11,10 @@ pub mod ppo;
 pub mod progress;
 pub mod reference;
 pub mod stop;
-pub mod tensorboard;
-pub mod tensorboard_read;
 pub mod trainer;
 
+/// The event files live in `anybipe-tensorboard` (the report reads them too); their old paths.
+pub use anybipe_tensorboard::{reader as tensorboard_read, writer as tensorboard};
 pub use config::TrainConfig;
 pub use error::TrainError;
 pub use trainer::{EarlyStop, IterationLog, Summary, TrainOptions, Trainer};

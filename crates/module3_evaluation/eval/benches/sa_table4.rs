@@ -199,21 +199,7 @@ fn build_set(
     joints: &[String],
 ) -> Vec<PathBuf> {
     let n = joints.len();
-    let mut ckpts: Vec<(usize, PathBuf)> = std::fs::read_dir(run)
-        .expect("run folder")
-        .filter_map(|e| {
-            let p = e.ok()?.path();
-            let it = p
-                .file_name()?
-                .to_str()?
-                .strip_prefix("model_")?
-                .strip_suffix(".ckpt")?
-                .parse()
-                .ok()?;
-            Some((it, p))
-        })
-        .collect();
-    ckpts.sort();
+    let ckpts = anybipe_runfiles::checkpoints::checkpoints(run);
     let mut out = Vec::new();
     let mut rng = Rng::new(11, 5);
     for (k, (it, path)) in ckpts.iter().enumerate() {

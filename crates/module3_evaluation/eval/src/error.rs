@@ -18,7 +18,7 @@ pub enum EvalError {
     Sim(#[from] anybipe_sim::SimError),
     /// The policy file could not be loaded or run.
     #[error(transparent)]
-    Onnx(#[from] anybipe_train::onnx::OnnxError),
+    Onnx(#[from] anybipe_policy::OnnxError),
     /// The policy does not fit the robot.
     #[error("{path}: {message}")]
     Policy {

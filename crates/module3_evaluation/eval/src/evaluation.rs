@@ -3,94 +3,19 @@
 //! (`evaluation.json`, `table2.md`, `feedback.md`, the twin's MCAP logs).
 use crate::config::{SafetyConfig, TwinConfig};
 use crate::error::EvalError;
-use crate::homomorphic::{Context, TermReads, WorldEstimate, estimate};
+use crate::homomorphic::{Context, TermReads, estimate};
 use crate::mapping::Mapping;
-use crate::safety::{Light, Verdict, assess};
+use crate::safety::assess;
 use crate::tracker::Log;
 use crate::twin::{Twin, scenarios};
+use anybipe_policy::OnnxPolicy;
 use anybipe_rewards::reflection::Reflection;
 use anybipe_sim::{RewardFn, RobotConfig, RobotModel, TaskConfig, Terrain};
-use anybipe_train::onnx::OnnxPolicy;
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// F and SA on one log.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WorldResult {
-    /// The log evaluated.
-    pub log: PathBuf,
-    pub estimate: WorldEstimate,
-    pub verdict: Verdict,
-}
-
-/// Everything the evaluation of one policy found.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Evaluation {
-    /// Task and robot names.
-    pub task: String,
-    pub robot: String,
-    /// The policy file (absent when only reality logs were evaluated).
-    pub policy: Option<PathBuf>,
-    /// Training values of each term (legged_gym's `Episode/rew_<term>` at the end of training).
-    pub training: BTreeMap<String, f64>,
-    /// The term names of the reward, in order.
-    pub terms: Vec<String>,
-    /// Twin runs (one per terrain scenario) and reality logs.
-    pub twin: Vec<WorldResult>,
-    pub reality: Vec<WorldResult>,
-}
-
-pub use anybipe_rewards::monitor::WALKING_TRACKING;
-/// Name of F's mapped figure of forward tracking.
-const FORWARD_FIGURE: &str = "tracked forward velocity";
-
-/// How a policy moved in the twin, from F's mapped figures: what the report's headline and the
-/// loop's choice of the best policy read besides SA.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Gait {
-    /// Tracked and commanded forward velocity (m/s), means over the twin's worlds.
-    pub forward: f64,
-    pub commanded: f64,
-    /// The shortest survival and its world's planned duration (s).
-    pub survived_s: f64,
-    pub planned_s: f64,
-    /// Whether it fell in any twin world.
-    pub fell: bool,
-}
-
-impl Gait {
-    /// Tracked over commanded forward velocity (NaN without a forward command).
-    pub fn tracking(&self) -> f64 {
-        if self.commanded.abs() > 1e-9 {
-            self.forward / self.commanded
-        } else {
-            f64::NAN
-        }
-    }
-
-    /// Survives every twin world and tracks at least [`WALKING_TRACKING`] of the command.
-    pub fn walks(&self) -> bool {
-        !self.fell && self.tracking() >= WALKING_TRACKING
-    }
-
-    /// One phrase: `walks: tracks 0.80 of the commanded 1.00 m/s ...` or `does not walk: ...`.
-    pub fn describe(&self) -> String {
-        format!(
-            "{}: tracks {:.2} of the commanded {:.2} m/s forward ({:.0} %) and survives {:.0} of {:.0} s in the twin",
-            if self.walks() {
-                "walks"
-            } else {
-                "does not walk"
-            },
-            self.forward,
-            self.commanded,
-            100.0 * self.tracking(),
-            self.survived_s,
-            self.planned_s
-        )
-    }
-}
+pub use anybipe_runfiles::evaluation::{
+    EVALUATION_FILE, Evaluation, FEEDBACK_FILE, Gait, TABLE_FILE, WALKING_TRACKING, WorldResult,
+};
 
 /// What to evaluate.
 pub struct Request<'a> {
@@ -109,11 +34,6 @@ pub struct Request<'a> {
     /// Folder for the twin's logs and the results.
     pub out: &'a Path,
 }
-
-/// File names in the evaluation folder.
-pub const EVALUATION_FILE: &str = "evaluation.json";
-pub const TABLE_FILE: &str = "table2.md";
-pub const FEEDBACK_FILE: &str = "feedback.md";
 
 /// F and SA set up for one task: the robot model, the mapping table and the thresholds.
 pub struct Assessor<'a> {
@@ -214,67 +134,31 @@ fn fmt_value(v: Option<f64>) -> String {
     }
 }
 
-impl Evaluation {
-    /// The worst light over every world (green when nothing was evaluated).
-    pub fn light(&self) -> Light {
-        self.worlds()
-            .map(|w| w.verdict.light)
-            .max()
-            .unwrap_or(Light::Green)
-    }
-
-    /// How the policy moved in the twin (`None` without a twin run that measured forward
-    /// tracking, e.g. an evaluation of reality logs alone).
-    pub fn gait(&self) -> Option<Gait> {
-        let forward: Vec<(f64, f64)> = self
-            .twin
-            .iter()
-            .filter_map(|w| {
-                w.estimate
-                    .figures
-                    .iter()
-                    .find(|f| f.name == FORWARD_FIGURE)
-                    .map(|f| (f.value, f.target))
-            })
-            .collect();
-        if forward.is_empty() {
-            return None;
-        }
-        let n = forward.len() as f64;
-        let shortest = self.twin.iter().min_by(|a, b| {
-            a.estimate
-                .survival_s
-                .partial_cmp(&b.estimate.survival_s)
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })?;
-        Some(Gait {
-            forward: forward.iter().map(|f| f.0).sum::<f64>() / n,
-            commanded: forward.iter().map(|f| f.1).sum::<f64>() / n,
-            survived_s: shortest.estimate.survival_s,
-            planned_s: shortest.estimate.planned_s,
-            fell: self.twin.iter().any(|w| w.estimate.fell),
-        })
-    }
-
-    /// Twin and reality results, twin first.
-    pub fn worlds(&self) -> impl Iterator<Item = &WorldResult> {
-        self.twin.iter().chain(&self.reality)
-    }
-
-    /// Every term row name: reward terms then monitor terms.
-    fn row_names(&self) -> Vec<String> {
-        let mut rows = self.terms.clone();
-        rows.extend(
-            anybipe_rewards::monitor::NAMES
-                .iter()
-                .map(|s| s.to_string()),
-        );
-        rows
-    }
-
+/// What Module 3 adds to an [`Evaluation`] (the data type lives in the run folder's contract):
+/// its Table 2 and its files.
+pub trait EvaluationFiles: Sized {
     /// The paper's Table 2 as Markdown: term, training, each twin scenario, each reality log; then
     /// the mapped physical figures (measured (target)). `n/m`: not measurable in that world.
-    pub fn table2(&self) -> String {
+    fn table2(&self) -> String;
+    /// Writes `evaluation.json`, `table2.md` and `feedback.md` atomically into `dir`.
+    fn write(&self, dir: &Path) -> Result<(), EvalError>;
+    /// Reads an `evaluation.json`.
+    fn read(path: &Path) -> Result<Self, EvalError>;
+}
+
+/// Every term row name: reward terms then monitor terms.
+fn row_names(ev: &Evaluation) -> Vec<String> {
+    let mut rows = ev.terms.clone();
+    rows.extend(
+        anybipe_rewards::monitor::NAMES
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    rows
+}
+
+impl EvaluationFiles for Evaluation {
+    fn table2(&self) -> String {
         let worlds: Vec<&WorldResult> = self.worlds().collect();
         let mut s = String::from("| term | training |");
         for w in &worlds {
@@ -283,7 +167,7 @@ impl Evaluation {
         s.push_str("\n|---|---:|");
         s.push_str(&"---:|".repeat(worlds.len()));
         s.push('\n');
-        for name in self.row_names() {
+        for name in row_names(self) {
             s.push_str(&format!(
                 "| {name} | {} |",
                 self.training
@@ -328,8 +212,7 @@ impl Evaluation {
         s
     }
 
-    /// Writes `evaluation.json`, `table2.md` and `feedback.md` atomically into `dir`.
-    pub fn write(&self, dir: &Path) -> Result<(), EvalError> {
+    fn write(&self, dir: &Path) -> Result<(), EvalError> {
         let io = |path: PathBuf| move |source| EvalError::Io { path, source };
         std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
         let json = serde_json::to_vec_pretty(self).expect("evaluation serialises");
@@ -344,8 +227,7 @@ impl Evaluation {
         Ok(())
     }
 
-    /// Reads an `evaluation.json`.
-    pub fn read(path: &Path) -> Result<Self, EvalError> {
+    fn read(path: &Path) -> Result<Self, EvalError> {
         let bytes = std::fs::read(path).map_err(|source| EvalError::Io {
             path: path.to_path_buf(),
             source,

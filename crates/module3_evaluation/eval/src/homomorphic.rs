@@ -9,7 +9,6 @@ use crate::mapping::{Mapping, Source};
 use crate::tracker::Log;
 use anybipe_sim::math::quat_to_euler;
 use anybipe_sim::{RewardFn, RobotModel, State, TaskConfig};
-use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -31,63 +30,7 @@ pub fn monitor_reads() -> TermReads {
     ])
 }
 
-/// One term measured in one world.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Measured {
-    /// Term name.
-    pub name: String,
-    /// `sum(term * dt) / planned duration` (legged_gym's `Episode/rew_<term>`), or `None` when
-    /// the term is not measurable here.
-    pub value: Option<f64>,
-    /// Unavailable fields the term reads (why it is not measurable).
-    pub missing: Vec<String>,
-    /// Steps at which the term was NaN or infinite although every field it reads was available.
-    pub non_finite_steps: usize,
-}
-
-/// A measured figure against its target.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Figure {
-    /// What it is.
-    pub name: String,
-    /// Measured value.
-    pub value: f64,
-    /// Target (what the command or plan asked for).
-    pub target: f64,
-    /// Unit, e.g. `m/s`.
-    pub unit: String,
-}
-
-/// F's result for one log.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WorldEstimate {
-    /// Where the log came from (`twin:flat`, `reality`, ...).
-    pub source: String,
-    /// Planned duration (s) and how long the robot lasted (s).
-    pub planned_s: f64,
-    pub survival_s: f64,
-    /// Whether it fell, whether an operator stopped it.
-    pub fell: bool,
-    pub operator_stop: bool,
-    /// Reward terms and monitor terms.
-    pub terms: Vec<Measured>,
-    pub monitor: Vec<Measured>,
-    /// The mapped physical figures (tracking, survival, standing still, feet distance).
-    pub figures: Vec<Figure>,
-    /// Steps evaluated.
-    pub steps: usize,
-}
-
-impl WorldEstimate {
-    /// A term's or monitor term's value by name.
-    pub fn value(&self, name: &str) -> Option<f64> {
-        self.terms
-            .iter()
-            .chain(&self.monitor)
-            .find(|m| m.name == name)
-            .and_then(|m| m.value)
-    }
-}
+pub use anybipe_runfiles::evaluation::{Figure, Measured, WorldEstimate};
 
 /// What F needs besides the log.
 pub struct Context<'a> {
@@ -552,7 +495,7 @@ impl FigureAcc {
         let mut out = Vec::new();
         if self.track_n > 0.0 && map.available("base_lin_vel") {
             out.push(fig(
-                "tracked forward velocity",
+                anybipe_runfiles::evaluation::FORWARD_FIGURE,
                 self.vx / self.track_n,
                 self.vx_cmd / self.track_n,
                 "m/s",

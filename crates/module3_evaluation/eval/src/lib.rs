@@ -17,7 +17,7 @@ pub mod twin;
 
 pub use config::{SafetyConfig, TwinConfig};
 pub use error::EvalError;
-pub use evaluation::{Evaluation, Gait, Request, WALKING_TRACKING, evaluate};
+pub use evaluation::{Evaluation, EvaluationFiles, Gait, Request, WALKING_TRACKING, evaluate};
 pub use mapping::{Mapping, Source};
 pub use safety::{Light, Verdict};
 pub use tracker::{

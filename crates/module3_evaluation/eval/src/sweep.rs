@@ -6,8 +6,8 @@ use crate::error::EvalError;
 use crate::evaluation::{Assessor, WorldResult};
 use crate::homomorphic::TermReads;
 use crate::twin::Twin;
+use anybipe_policy::OnnxPolicy;
 use anybipe_sim::{RewardFn, RobotConfig, TaskConfig};
-use anybipe_train::onnx::OnnxPolicy;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -136,7 +136,7 @@ pub fn table(rows: &[SweepRow]) -> String {
         let fwd = e
             .figures
             .iter()
-            .find(|f| f.name == "tracked forward velocity")
+            .find(|f| f.name == anybipe_runfiles::evaluation::FORWARD_FIGURE)
             .map_or("n/m".into(), |f| {
                 format!("{:.2} ({:.2})", f.value, f.target)
             });

@@ -1,7 +1,7 @@
 //! The twin, F and SA end to end on real MuJoCo worlds and real files: ONNX policies exported with
 //! our exporter, twin logs read back, hand-written "robot" logs, and bad input refused by name.
 use anybipe_eval::config::SafetyConfig;
-use anybipe_eval::evaluation::{Evaluation, Request, evaluate};
+use anybipe_eval::evaluation::{Evaluation, EvaluationFiles, Request, evaluate};
 use anybipe_eval::homomorphic::{Context, TermReads, estimate, monitor_reads};
 use anybipe_eval::mapping::Mapping;
 use anybipe_eval::safety::{Level, Light, Status, assess};
@@ -10,9 +10,9 @@ use anybipe_eval::{
     EvalError, Event, EventKind, Imu, Log, Meta, SCHEMA_VERSION, StepRecord, TrackerWriter,
     TwinConfig,
 };
+use anybipe_policy::{OnnxPolicy, export_linear};
 use anybipe_rewards::reference;
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
-use anybipe_train::onnx::{OnnxPolicy, export_linear};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {

@@ -1,7 +1,7 @@
 //! Gathers what the report shows from a run folder.
 use crate::costs::{Costs, StageCost};
 use crate::run::{CandidateRecord, MANIFEST_FILE, Manifest};
-use anybipe_train::tensorboard_read::{Scalars, read_scalars};
+use anybipe_tensorboard::reader::{Scalars, read_scalars};
 use std::path::{Path, PathBuf};
 
 /// A run folder the report cannot read.
@@ -94,7 +94,7 @@ pub struct ReportData {
     /// The policy shown: the final best that passed SA, else the best by score that was evaluated.
     pub shown: Option<(usize, String, bool)>,
     /// How the shown policy moved in the twin (whether it walks), when it was measured.
-    pub shown_gait: Option<anybipe_eval::Gait>,
+    pub shown_gait: Option<anybipe_runfiles::evaluation::Gait>,
     pub table2: Option<String>,
     pub code: Option<String>,
     pub comparisons: Vec<Comparison>,
@@ -117,7 +117,7 @@ fn curve(dir: &Path) -> Vec<(i64, f32)> {
 
 /// Tokens of an iteration's LLM ledger (`design/llm/ledger.json`).
 fn tokens(dir: &Path) -> Option<(u64, u64, usize, f64)> {
-    let l: anybipe_llm::ledger::Ledger =
+    let l: anybipe_runfiles::ledger::Ledger =
         serde_json::from_slice(&std::fs::read(dir.join("design/llm/ledger.json")).ok()?).ok()?;
     let u = l.paid_usage();
     let replayed = l.entries.iter().filter(|e| e.replayed).count();

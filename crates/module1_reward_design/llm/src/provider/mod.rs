@@ -46,14 +46,7 @@ pub struct ParsedAnswer {
     pub truncated: bool,
 }
 
-/// Token counts of one response.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Usage {
-    /// Prompt (input) tokens.
-    pub prompt_tokens: u64,
-    /// Completion (output) tokens, all answers together.
-    pub completion_tokens: u64,
-}
+pub use anybipe_runfiles::ledger::Usage;
 
 /// A response body, understood.
 #[derive(Debug, Clone, PartialEq, Eq)]

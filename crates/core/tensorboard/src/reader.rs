@@ -1,11 +1,11 @@
 //! TensorBoard event-file reader: the scalars of a training folder, for the run report's curves.
 //!
-//! Reads the TFRecord framing and the few `Event` fields [`crate::tensorboard`] writes (any other
+//! Reads the TFRecord framing and the few `Event` fields [`crate::writer`] writes (any other
 //! field is skipped by its wire type, so files of other writers read too). A record cut short at
 //! the end of a file (a run killed mid-write) ends that file; a bad CRC is an error naming the file
 //! and offset. Several files in one folder (a resumed run opens a new one) are read in the order
 //! they were created, and a step logged again by a later file replaces the earlier value.
-use crate::tensorboard::masked_crc32c;
+use crate::writer::masked_crc32c;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -198,7 +198,7 @@ pub fn read_scalars(dir: &Path) -> Result<Scalars, ReadError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tensorboard::EventWriter;
+    use crate::writer::EventWriter;
     use proptest::prelude::*;
 
     fn temp_dir(name: &str) -> PathBuf {

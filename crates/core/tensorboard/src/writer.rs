@@ -357,7 +357,7 @@ mod tests {
         ))
     }
 
-    use crate::tensorboard_read::{Field, decode, records, varint};
+    use crate::reader::{Field, decode, records, varint};
 
     fn bytes_of(fields: &[(u32, Field)], field: u32) -> Vec<u8> {
         fields

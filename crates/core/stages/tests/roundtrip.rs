@@ -1,0 +1,229 @@
+//! Every stage's arguments survive the trip through the command line: what the loop builds is
+//! what the stage parses (property tests over the value space, and the loop's own shapes).
+use anybipe_stages::{DesignArgs, EvalArgs, Stage, TrainArgs};
+use clap::Parser;
+use proptest::prelude::*;
+use std::path::PathBuf;
+
+/// The command line as the `anybipe` binary sees it (its other subcommands aside).
+#[derive(Parser, Debug)]
+struct Cli {
+    #[command(subcommand)]
+    stage: Stage,
+}
+
+fn parse(stage: &Stage) -> Stage {
+    let mut line = vec!["anybipe".to_string()];
+    line.extend(stage.to_args());
+    match Cli::try_parse_from(&line) {
+        Ok(cli) => cli.stage,
+        Err(e) => panic!("{line:?} does not parse: {e}"),
+    }
+}
+
+fn path() -> impl Strategy<Value = PathBuf> {
+    "(/|-)?[a-zA-Z0-9_. -]{1,12}(/[a-zA-Z0-9_.=-]{1,8}){0,3}".prop_map(PathBuf::from)
+}
+
+fn text() -> impl Strategy<Value = String> {
+    "[a-zA-Z0-9_:./= -]{0,16}"
+}
+
+fn train() -> impl Strategy<Value = TrainArgs> {
+    (
+        (
+            path(),
+            text(),
+            proptest::option::of(text()),
+            path(),
+            any::<bool>(),
+        ),
+        (
+            proptest::option::of(any::<usize>()),
+            proptest::option::of(any::<usize>()),
+            proptest::option::of(any::<usize>()),
+            proptest::option::of(any::<u64>()),
+        ),
+        (
+            proptest::option::of(-1e6f32..1e6),
+            proptest::option::of(any::<u64>()),
+            any::<u64>(),
+        ),
+    )
+        .prop_map(
+            |((task, reward, reference, out, resume), (it, envs, threads, seed), (u, cpu, mem))| {
+                TrainArgs {
+                    task,
+                    reward,
+                    reference,
+                    out,
+                    resume,
+                    iterations: it,
+                    envs,
+                    threads,
+                    seed,
+                    until_success: u,
+                    cpu_limit: cpu,
+                    memory_limit_gib: mem,
+                }
+            },
+        )
+}
+
+/// The design arguments clap accepts: `--previous` with `--trained` and `--best`, the later
+/// iteration's flags only with it, `--reference-run` only without it.
+fn design() -> impl Strategy<Value = DesignArgs> {
+    (
+        (
+            path(),
+            path(),
+            proptest::option::of(text()),
+            proptest::option::of(text()),
+        ),
+        (
+            proptest::option::of(any::<usize>()),
+            proptest::option::of(-10.0f64..10.0),
+            proptest::option::of(any::<u32>()),
+            proptest::option::of(0.0f64..1e4),
+            any::<usize>(),
+            any::<u64>(),
+        ),
+        (
+            0..3u8,
+            path(),
+            path(),
+            text(),
+            proptest::option::of(path()),
+            proptest::option::of(path()),
+        ),
+    )
+        .prop_map(
+            |(
+                (task, out, llm, base_url),
+                (k, temperature, max_tokens, timeout, repairs, seed),
+                (mode, a, b, best, evaluation, failures),
+            )| {
+                let mut d = DesignArgs {
+                    task,
+                    out,
+                    llm,
+                    base_url,
+                    k,
+                    temperature,
+                    max_tokens,
+                    timeout,
+                    repairs,
+                    seed,
+                    evaluation,
+                    ..DesignArgs::new(PathBuf::new(), PathBuf::new())
+                };
+                match mode {
+                    0 => {}
+                    1 => {
+                        d.previous = Some(a);
+                        d.trained = Some(b);
+                        d.best = Some(best);
+                        d.training_failures = failures;
+                    }
+                    _ => d.reference_run = Some(a),
+                }
+                d
+            },
+        )
+}
+
+fn eval() -> impl Strategy<Value = EvalArgs> {
+    (
+        (
+            proptest::option::of(path()),
+            path(),
+            text(),
+            proptest::collection::vec(path(), 0..3),
+        ),
+        (
+            proptest::option::of(path()),
+            proptest::option::of(text()),
+            path(),
+            any::<bool>(),
+            any::<bool>(),
+        ),
+    )
+        .prop_map(
+            |((policy, task, reward, logs), (training, terrains, out, sweep, overwrite))| {
+                // clap's own rule: a sweep needs a policy and no logs.
+                let sweep = sweep && policy.is_some() && logs.is_empty();
+                EvalArgs {
+                    policy,
+                    task,
+                    reward,
+                    logs,
+                    training,
+                    terrains,
+                    out,
+                    sweep,
+                    overwrite,
+                }
+            },
+        )
+}
+
+proptest! {
+    #[test]
+    fn train_arguments_parse_back(a in train()) {
+        let s = Stage::Train(a);
+        prop_assert_eq!(parse(&s), s);
+    }
+
+    #[test]
+    fn design_arguments_parse_back(a in design()) {
+        let s = Stage::Design(a);
+        prop_assert_eq!(parse(&s), s);
+    }
+
+    #[test]
+    fn eval_arguments_parse_back(a in eval()) {
+        let s = Stage::Eval(a);
+        prop_assert_eq!(parse(&s), s);
+    }
+}
+
+#[test]
+fn the_defaults_are_the_command_lines_defaults() {
+    // A value built with `new` is what the bare subcommand parses to.
+    let bare = |words: &[&str]| {
+        let mut line = vec!["anybipe"];
+        line.extend(words);
+        Cli::try_parse_from(line).expect("parses").stage
+    };
+    let train = TrainArgs::new(
+        "tasks/pointfoot_flat.toml".into(),
+        "reference".into(),
+        "runs/train".into(),
+    );
+    assert_eq!(bare(&["train"]), Stage::Train(train));
+    let design = DesignArgs::new("tasks/pointfoot_flat.toml".into(), "runs/design".into());
+    assert_eq!(bare(&["design"]), Stage::Design(design));
+    let eval = EvalArgs::new(
+        None,
+        "tasks/pointfoot_flat.toml".into(),
+        "reference".into(),
+        "runs/eval".into(),
+    );
+    assert_eq!(bare(&["eval"]), Stage::Eval(eval));
+}
+
+#[test]
+fn flags_the_loop_does_not_set_are_not_written() {
+    let t = TrainArgs::new("t.toml".into(), "r.rs".into(), "o".into());
+    let line = Stage::Train(t).to_args();
+    assert_eq!(
+        line,
+        [
+            "train",
+            "--task=t.toml",
+            "--reward=r.rs",
+            "--out=o",
+            "--memory-limit-gib=64"
+        ]
+    );
+}
