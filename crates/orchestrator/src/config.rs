@@ -14,6 +14,29 @@ pub struct LoopConfigError {
     pub message: String,
 }
 
+/// What a run folder's `config.toml` holds: everything needed to resume it (`anybipe run`
+/// writes it at the start; `--resume` and the report read it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// The task file (absolute).
+    pub task: std::path::PathBuf,
+    /// `provider:model`, or None for the task's `[llm]` (or the offline designer).
+    pub llm: Option<String>,
+    #[serde(rename = "loop")]
+    pub loop_cfg: LoopConfig,
+}
+
+impl SupervisorKind {
+    /// Lower-case name, as in `[loop] supervisor`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SupervisorKind::Fixed => "fixed",
+            SupervisorKind::Halving => "halving",
+        }
+    }
+}
+
 /// How long candidates train.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -7,6 +7,7 @@
 pub mod config;
 pub mod costs;
 pub mod live;
+pub mod manifest;
 pub mod report;
 pub mod run;
 pub mod scheduler;
@@ -14,5 +15,6 @@ pub mod supervisor;
 
 pub use config::{LoopConfig, Preset};
 pub use live::{JobView, LiveView, Observer};
-pub use run::{Manifest, RunError, Runner};
+pub use manifest::Manifest;
+pub use run::{RunError, Runner};
 pub use scheduler::{Done, Job, JobId, LocalProcesses, Outcome, Scheduler, Wait, detect_gpus};

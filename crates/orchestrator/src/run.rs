@@ -8,14 +8,19 @@
 use crate::config::{LoopConfig, SupervisorKind};
 use crate::costs::{Costs, StageCost};
 use crate::live::{JobView, LiveView, Observer, training_eta};
+use crate::manifest::{
+    BEST_DIR, BEST_REWARD_FILE, Best, CandidateRecord, DESIGN_DIR, EVAL_DIR, IterationRecord,
+    LOGS_DIR, MANIFEST_FILE, Manifest, REFERENCE_DIR, TRAIN_DIR, Training, iteration_dir,
+};
 use crate::scheduler::{Done, Job, Outcome, Scheduler, Wait};
 use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
-use anybipe_runfiles::evaluation::{EVALUATION_FILE, FEEDBACK_FILE};
+use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation, FEEDBACK_FILE, Light};
+use anybipe_runfiles::round::{ROUND_FILE, RoundReport, SOURCE_FILE};
 use anybipe_runfiles::{
     POLICY_FILE, SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure,
 };
 use anybipe_stages::{DesignArgs, EvalArgs, Stage, TrainArgs};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -36,68 +41,6 @@ pub enum RunError {
     },
 }
 
-/// One candidate's record in the manifest.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CandidateRecord {
-    pub name: String,
-    /// Module 1's category (`runnable`, `compile`, ...).
-    pub category: String,
-    /// Iterations trained, E_train and selection score at the end of its training.
-    pub trained_to: usize,
-    pub e_train: Option<f64>,
-    pub score: Option<f64>,
-    /// How its training ended: `complete`, a supervisor stop, or a job's failure.
-    pub training: String,
-    /// SA light of its evaluation (twin, and reality when there were logs), when it was among
-    /// the evaluated.
-    pub light: Option<String>,
-    /// Its reality evaluation: how many logs, or why there is none (only candidates that passed
-    /// SA in the twin go to a robot).
-    #[serde(default)]
-    pub reality: Option<String>,
-    /// How its policy moved in the twin (tracked against commanded forward velocity, survival),
-    /// when it was evaluated: a policy that passes SA but stands still is not the best.
-    #[serde(default)]
-    pub gait: Option<anybipe_runfiles::evaluation::Gait>,
-}
-
-/// One iteration's record.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IterationRecord {
-    pub index: usize,
-    /// Where the candidates came from (`llm:<model>` or the offline designer).
-    pub source: String,
-    /// The paper's SR before and after repair.
-    pub success_rate: (f64, f64),
-    pub candidates: Vec<CandidateRecord>,
-    /// The best candidate by score, and the best that passed SA's base level.
-    pub best: Option<String>,
-    pub best_safe: Option<String>,
-}
-
-/// The run's manifest (`manifest.json`): what is done.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    /// R_ref's training and twin evaluation, when the loop trained it first: the teacher of the
-    /// first iteration and the baseline the report compares with.
-    #[serde(default)]
-    pub reference: Option<CandidateRecord>,
-    pub iterations: Vec<IterationRecord>,
-    /// The final best policy (the last best that passed SA), when any did.
-    pub best: Option<Best>,
-    pub finished: bool,
-}
-
-/// The run's result.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Best {
-    pub iteration: usize,
-    pub name: String,
-    pub score: f64,
-    pub policy: PathBuf,
-    pub reward: PathBuf,
-}
-
 /// The best of the evaluated candidates `top` (in score order) that passed SA's base level: one
 /// that walks in the twin before one that stands (a safe policy that stands still is useless, and
 /// as pi_ref it teaches the next iteration to stand), then by score.
@@ -110,9 +53,8 @@ pub fn choose_best_safe(
         .filter(|n| {
             records
                 .get(*n)
-                .and_then(|r| r.light.as_deref())
-                .and_then(anybipe_runfiles::evaluation::Light::from_name)
-                .is_some_and(anybipe_runfiles::evaluation::Light::deployable)
+                .and_then(|r| r.light)
+                .is_some_and(Light::deployable)
         })
         .collect();
     let walks = |n: &&&String| records[**n].gait.is_some_and(|g| g.walks());
@@ -121,9 +63,6 @@ pub fn choose_best_safe(
         .or(safe.first())
         .map(|n| (*n).clone())
 }
-
-/// Name of the manifest file.
-pub const MANIFEST_FILE: &str = "manifest.json";
 
 fn file_err(path: &Path, e: impl std::fmt::Display) -> RunError {
     RunError::File {
@@ -183,6 +122,27 @@ impl Watched {
             dir: None,
             from: 0,
             target: None,
+        }
+    }
+}
+
+/// What the evaluation stage found for one candidate.
+#[derive(Debug, Default)]
+struct Evaluated {
+    /// SA's light, when the evaluation ran.
+    light: Option<Light>,
+    /// Why there is none although the evaluation was to run.
+    error: Option<String>,
+    /// What happened in reality (logs evaluated, or why there are none).
+    reality: Option<String>,
+}
+
+impl Evaluated {
+    fn light(light: Light, reality: Option<String>) -> Self {
+        Self {
+            light: Some(light),
+            error: None,
+            reality,
         }
     }
 }
@@ -401,9 +361,7 @@ impl<'a> Runner<'a> {
             }
         }
         if !self.cfg.reality_logs.is_empty() {
-            let dir = Path::new(&self.cfg.reality_logs)
-                .join(format!("iter_{i}"))
-                .join(name);
+            let dir = iteration_dir(Path::new(&self.cfg.reality_logs), i).join(name);
             let mut in_dir: Vec<PathBuf> = std::fs::read_dir(&dir)
                 .into_iter()
                 .flatten()
@@ -438,8 +396,7 @@ impl<'a> Runner<'a> {
     }
 
     /// Twin evaluation and SA of one selected candidate (skipped when its evaluation exists),
-    /// then, if it passed SA's base level, its reality logs. Returns its SA light (or why there
-    /// is none) and what happened in reality.
+    /// then, if it passed SA's base level, its reality logs.
     fn evaluate(
         &mut self,
         i: usize,
@@ -448,31 +405,31 @@ impl<'a> Runner<'a> {
         reward: &Path,
         e: &Path,
         logs: &Path,
-    ) -> (Option<String>, Option<String>) {
+    ) -> Evaluated {
         let file = e.join(EVALUATION_FILE);
         if !file.exists() && policy.exists() {
             (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
             let job = self.eval_job(&format!("eval_{name}"), policy, reward, e, &[], logs);
             let (outcome, _) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
             if !outcome.is_success() {
-                return (
-                    Some(format!("evaluation failed: {}", outcome.describe())),
-                    None,
-                );
+                return Evaluated {
+                    error: Some(format!("evaluation failed: {}", outcome.describe())),
+                    ..Evaluated::default()
+                };
             }
         }
-        let Ok(ev) = read_json::<anybipe_runfiles::evaluation::Evaluation>(&file) else {
-            return (None, None);
+        let Ok(ev) = read_json::<Evaluation>(&file) else {
+            return Evaluated::default();
         };
         let twin_light = ev.light();
         if !twin_light.deployable() {
             let why = "not deployed: failed SA in the twin".to_string();
-            return (Some(twin_light.name().into()), Some(why));
+            return Evaluated::light(twin_light, Some(why));
         }
         if !ev.reality.is_empty() {
             let n = ev.reality.len();
             let done = format!("{n} real-robot log(s) evaluated");
-            return (Some(twin_light.name().into()), Some(done));
+            return Evaluated::light(twin_light, Some(done));
         }
         // Only what passed SA in the twin may go to a robot.
         let (found, mut problem) = self.reality_logs(i, name, policy, e, logs);
@@ -491,12 +448,12 @@ impl<'a> Runner<'a> {
                 ));
             }
         }
-        match read_json::<anybipe_runfiles::evaluation::Evaluation>(&file) {
-            Ok(ev) if !ev.reality.is_empty() => (
-                Some(ev.light().name().into()),
+        match read_json::<Evaluation>(&file) {
+            Ok(ev) if !ev.reality.is_empty() => Evaluated::light(
+                ev.light(),
                 Some(format!("{} real-robot log(s) evaluated", ev.reality.len())),
             ),
-            _ => (Some(twin_light.name().into()), problem),
+            _ => Evaluated::light(twin_light, problem),
         }
     }
 
@@ -510,7 +467,7 @@ impl<'a> Runner<'a> {
         &mut self,
         pi_ref: Option<&str>,
     ) -> Result<(CandidateRecord, PathBuf), RunError> {
-        let dir = self.out.join("reference");
+        let dir = self.out.join(REFERENCE_DIR);
         let length = self.cfg.reference_target();
         let step = (length / 6).max(1);
         let most = if self.cfg.reference_until_walks {
@@ -523,7 +480,7 @@ impl<'a> Runner<'a> {
             self.train_reference(&dir, target, pi_ref)?;
             let eval = dir.join(format!("eval_{target}"));
             let file = eval.join(EVALUATION_FILE);
-            let mut light = None;
+            let mut error = None;
             // A folder trained past `target` without its evaluation went on because it did not
             // walk there; the policy of that iteration is gone, so it is not evaluated again.
             if !file.exists() && trained_to(&dir) == target {
@@ -536,15 +493,15 @@ impl<'a> Runner<'a> {
                     Path::new("reference"),
                     &eval,
                     &[],
-                    &self.out.join("logs"),
+                    &self.out.join(LOGS_DIR),
                 );
                 let what = Watched::stage(None, "eval", Some("reference"));
                 let (outcome, _) = self.run_one(job, what);
                 if !outcome.is_success() {
-                    light = Some(format!("evaluation failed: {}", outcome.describe()));
+                    error = Some(format!("evaluation failed: {}", outcome.describe()));
                 }
             }
-            let ev = read_json::<anybipe_runfiles::evaluation::Evaluation>(&file).ok();
+            let ev = read_json::<Evaluation>(&file).ok();
             let gait = ev.as_ref().and_then(|e| e.gait());
             let moved = gait.map_or("was not measured in the twin".into(), |g| g.describe());
             if !gait.is_some_and(|g| g.walks()) && target + step <= most {
@@ -562,14 +519,18 @@ impl<'a> Runner<'a> {
                 trained_to: sel.iteration,
                 e_train: Some(sel.e_train),
                 score: Some(sel.score),
-                training: "complete".into(),
-                light: light.or_else(|| ev.as_ref().map(|e| e.light().name().to_string())),
+                training: Training::Complete,
+                light: ev
+                    .as_ref()
+                    .map(Evaluation::light)
+                    .filter(|_| error.is_none()),
+                evaluation_error: error,
                 reality: None,
                 gait,
             };
             (self.observer).event(&format!(
                 "reference reward: iteration {target}, SA {}, it {moved}",
-                record.light.as_deref().unwrap_or("not evaluated"),
+                record.light_text().as_deref().unwrap_or("not evaluated"),
             ));
             return Ok((record, eval));
         }
@@ -604,7 +565,7 @@ impl<'a> Runner<'a> {
             0 => "train_reference".to_string(),
             _ => format!("train_reference_to_{target}"),
         };
-        let mut job = self.job(&name, &stage, threads, &self.out.join("logs"));
+        let mut job = self.job(&name, &stage, threads, &self.out.join(LOGS_DIR));
         // Its time limit grows with its length against a candidate's.
         let scale = target as f64 / self.cfg.train_iterations as f64;
         job.time_limit = Some(Duration::from_secs_f64(
@@ -644,7 +605,7 @@ impl<'a> Runner<'a> {
         let mut best_walks = false;
         if self.cfg.reference_first {
             let (record, eval) = self.reference_stage(pi_ref.as_deref())?;
-            let dir = self.out.join("reference");
+            let dir = self.out.join(REFERENCE_DIR);
             pi_ref = Some(format!("onnx:{}", s(&dir.join(POLICY_FILE))));
             teacher_walks = record.gait.is_some_and(|g| g.walks());
             reference_feedback = Some((dir, eval));
@@ -652,10 +613,10 @@ impl<'a> Runner<'a> {
             write_json(&manifest_path, &manifest)?;
         }
         for i in 0..self.cfg.iterations {
-            let dir = self.out.join(format!("iter_{i}"));
-            let logs = dir.join("logs");
-            let design = dir.join("design");
-            if !design.join("round.json").exists() {
+            let dir = iteration_dir(&self.out, i);
+            let logs = dir.join(LOGS_DIR);
+            let design = dir.join(DESIGN_DIR);
+            if !design.join(ROUND_FILE).exists() {
                 (self.observer).event(&format!("iteration {i}: design round (K = {})", self.cfg.k));
                 let mut a = DesignArgs::new(self.task.clone(), design.clone());
                 a.k = Some(self.cfg.k);
@@ -686,7 +647,7 @@ impl<'a> Runner<'a> {
                     });
                 }
             }
-            let round: anybipe_runfiles::round::RoundReport = read_json(&design.join("round.json"))?;
+            let round: RoundReport = read_json(&design.join(ROUND_FILE))?;
             let mut records: BTreeMap<String, CandidateRecord> = round
                 .candidates
                 .iter()
@@ -700,11 +661,12 @@ impl<'a> Runner<'a> {
                             e_train: None,
                             score: None,
                             training: if c.category.is_runnable() {
-                                "not trained".into()
+                                Training::NotTrained
                             } else {
-                                "not runnable".into()
+                                Training::NotRunnable
                             },
                             light: None,
+                            evaluation_error: None,
                             reality: None,
                             gait: None,
                         },
@@ -715,9 +677,9 @@ impl<'a> Runner<'a> {
                 .candidates
                 .iter()
                 .filter(|c| c.category.is_runnable())
-                .map(|c| (c.name.clone(), c.dir.join("source.rs")))
+                .map(|c| (c.name.clone(), c.dir.join(SOURCE_FILE)))
                 .collect();
-            let train_dir = |name: &str| dir.join("train").join(name);
+            let train_dir = |name: &str| dir.join(TRAIN_DIR).join(name);
             // Training under the supervisor.
             let supervision = match self.cfg.supervisor {
                 SupervisorKind::Fixed => Supervision::Fixed,
@@ -780,7 +742,9 @@ impl<'a> Runner<'a> {
                     let name = done.name.trim_start_matches("train_").to_string();
                     if !done.outcome.is_success() {
                         let rec = records.get_mut(&name).expect("a candidate of the round");
-                        rec.training = format!("failed: {}", done.outcome.describe());
+                        rec.training = Training::Failed {
+                            cause: done.outcome.describe(),
+                        };
                         alive.retain(|a| *a != name);
                     }
                 }
@@ -804,8 +768,7 @@ impl<'a> Runner<'a> {
                             );
                         }
                         Err(_) => {
-                            rec.training =
-                                "no score: no episode finished by the end of training".into();
+                            rec.training = Training::NoScore;
                             alive.retain(|a| *a != name);
                         }
                     }
@@ -815,9 +778,9 @@ impl<'a> Runner<'a> {
                     let rec = records.get_mut(&name).expect("a candidate of the round");
                     match d {
                         Decision::Continue(_) => {}
-                        Decision::Complete => rec.training = "complete".into(),
-                        Decision::Stopped(why) => {
-                            rec.training = why;
+                        Decision::Complete => rec.training = Training::Complete,
+                        Decision::Stopped(stop) => {
+                            rec.training = Training::Stopped { stop };
                             alive.retain(|a| *a != name);
                         }
                     }
@@ -826,14 +789,10 @@ impl<'a> Runner<'a> {
             // Trainings that crashed, timed out, diverged or never scored go back to the LLM.
             let failed: Vec<TrainingFailure> = records
                 .values()
-                .filter(|r| {
-                    ["failed", "diverged", "no score"]
-                        .iter()
-                        .any(|p| r.training.starts_with(p))
-                })
+                .filter(|r| r.training.failed())
                 .map(|r| TrainingFailure {
                     name: r.name.clone(),
-                    cause: r.training.clone(),
+                    cause: r.training.to_string(),
                 })
                 .collect();
             let file = dir.join(TRAINING_FAILURES_FILE);
@@ -850,18 +809,17 @@ impl<'a> Runner<'a> {
                 .take(self.cfg.evaluated(self.cfg.k))
                 .map(|(n, _)| n.clone())
                 .collect();
-            let eval_dir = |name: &str| dir.join("eval").join(name);
+            let eval_dir = |name: &str| dir.join(EVAL_DIR).join(name);
             for name in &top {
                 let policy = train_dir(name).join(POLICY_FILE);
-                let (light, reality) =
-                    self.evaluate(i, name, &policy, &sources[name], &eval_dir(name), &logs);
+                let found = self.evaluate(i, name, &policy, &sources[name], &eval_dir(name), &logs);
                 let rec = records.get_mut(name).expect("a candidate of the round");
-                rec.light = light;
-                rec.reality = reality;
-                rec.gait =
-                    read_json::<anybipe_runfiles::evaluation::Evaluation>(&eval_dir(name).join(EVALUATION_FILE))
-                        .ok()
-                        .and_then(|e| e.gait());
+                rec.light = found.light;
+                rec.evaluation_error = found.error;
+                rec.reality = found.reality;
+                rec.gait = read_json::<Evaluation>(&eval_dir(name).join(EVALUATION_FILE))
+                    .ok()
+                    .and_then(|e| e.gait());
             }
             let best = scored.first().map(|(n, _)| n.clone());
             let best_safe = choose_best_safe(&top, &records);
@@ -914,9 +872,9 @@ impl<'a> Runner<'a> {
         }
         manifest.finished = true;
         if let Some(b) = &manifest.best {
-            let dest = self.out.join("best");
+            let dest = self.out.join(BEST_DIR);
             std::fs::create_dir_all(&dest).map_err(|e| file_err(&dest, e))?;
-            for (from, to) in [(&b.policy, POLICY_FILE), (&b.reward, "reward.rs")] {
+            for (from, to) in [(&b.policy, POLICY_FILE), (&b.reward, BEST_REWARD_FILE)] {
                 let bytes = std::fs::read(from).map_err(|e| file_err(from, e))?;
                 anybipe_runfiles::write_atomic(&dest.join(to), &bytes)
                     .map_err(|e| file_err(&dest.join(to), e))?;
@@ -938,8 +896,9 @@ mod tests {
             trained_to: 100,
             e_train: Some(0.5),
             score: Some(0.5),
-            training: "complete".into(),
-            light: light.map(String::from),
+            training: Training::Complete,
+            light: light.and_then(Light::from_name),
+            evaluation_error: None,
             reality: None,
             gait: forward.map(|f| anybipe_runfiles::evaluation::Gait {
                 forward: f,

@@ -3,6 +3,7 @@
 //! until the survivors reach the full length; a candidate that has diverged (non-finite values, a
 //! collapsed action std, episodes stuck at their minimum length) stops at the rung where it is seen.
 //! `Fixed` trains everyone to the full length (the paper's setting).
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// How training length is decided.
@@ -59,7 +60,65 @@ pub enum Decision {
     /// Done: it reached the full length.
     Complete,
     /// Stopped early, and why (goes into the report and the feedback).
-    Stopped(String),
+    Stopped(Stop),
+}
+
+/// Why the supervisor stopped a training before its full length.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "by")]
+pub enum Stop {
+    /// It diverged (seen at the end of a rung).
+    Diverged { why: Diverged },
+    /// Successive halving kept better ones: its E_train and rank at the end of the rung.
+    Halving {
+        iteration: usize,
+        e_train: f64,
+        rank: usize,
+    },
+}
+
+/// How a training diverged.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "sign")]
+pub enum Diverged {
+    /// A loss, the action noise or the reward went NaN or infinite.
+    NonFinite,
+    /// The action std fell below `[loop] divergence_min_std`.
+    StdCollapsed { std: f64, min_std: f64 },
+    /// Episodes at or below `[loop] divergence_min_episode_steps`: the robot falls at once.
+    EpisodesStuck { steps: f64 },
+}
+
+impl std::fmt::Display for Diverged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Diverged::NonFinite => write!(f, "diverged: non-finite values in training"),
+            Diverged::StdCollapsed { std, min_std } => write!(
+                f,
+                "diverged: the action std collapsed to {std:.4} (< {min_std})"
+            ),
+            Diverged::EpisodesStuck { steps } => write!(
+                f,
+                "diverged: episodes stuck at {steps:.1} steps (the robot falls at once)"
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stop::Diverged { why } => write!(f, "{why}"),
+            Stop::Halving {
+                iteration,
+                e_train,
+                rank,
+            } => write!(
+                f,
+                "stopped at iteration {iteration} by successive halving (E_train {e_train:.3}, rank {rank} of the rung)"
+            ),
+        }
+    }
 }
 
 /// Iteration counts of the rungs: geometric, ending at `total` (`Fixed`: just `total`).
@@ -91,21 +150,20 @@ pub fn survivors(s: &Supervision, n: usize) -> usize {
 }
 
 /// Why a run counts as diverged, if it does.
-pub fn diverged(p: &Progress, d: &Divergence) -> Option<String> {
+pub fn diverged(p: &Progress, d: &Divergence) -> Option<Diverged> {
     if p.non_finite || !p.noise_std.is_finite() || p.e_train.is_some_and(|e| !e.is_finite()) {
-        return Some("diverged: non-finite values in training".into());
+        return Some(Diverged::NonFinite);
     }
     if p.noise_std < d.min_std {
-        return Some(format!(
-            "diverged: the action std collapsed to {:.4} (< {})",
-            p.noise_std, d.min_std
-        ));
+        return Some(Diverged::StdCollapsed {
+            std: p.noise_std,
+            min_std: d.min_std,
+        });
     }
     if p.episode_steps <= d.min_episode_steps {
-        return Some(format!(
-            "diverged: episodes stuck at {:.1} steps (the robot falls at once)",
-            p.episode_steps
-        ));
+        return Some(Diverged::EpisodesStuck {
+            steps: p.episode_steps,
+        });
     }
     None
 }
@@ -125,7 +183,7 @@ pub fn decide(
     for (name, p) in progress {
         match diverged(p, d) {
             Some(why) => {
-                out.insert(name.clone(), Decision::Stopped(why));
+                out.insert(name.clone(), Decision::Stopped(Stop::Diverged { why }));
             }
             None => alive.push((name, p.e_train.unwrap_or(f64::NEG_INFINITY))),
         }
@@ -144,11 +202,11 @@ pub fn decide(
         let decision = if k < keep {
             Decision::Continue(rungs[rung + 1])
         } else {
-            Decision::Stopped(format!(
-                "stopped at iteration {} by successive halving (E_train {score:.3}, rank {} of the rung)",
-                rungs[rung],
-                k + 1
-            ))
+            Decision::Stopped(Stop::Halving {
+                iteration: rungs[rung],
+                e_train: score,
+                rank: k + 1,
+            })
         };
         out.insert(name.clone(), decision);
     }
@@ -196,11 +254,13 @@ mod tests {
                 .collect();
         prog.get_mut("e").unwrap().noise_std = 0.001;
         let d = decide(&h, &Divergence::default(), &r, 0, &prog);
-        assert!(matches!(&d["e"], Decision::Stopped(w) if w.contains("std collapsed")));
+        assert!(matches!(&d["e"], Decision::Stopped(w) if w.to_string().contains("std collapsed")));
         // Of a, b, c, d: the best ceil(0.5 * 4) = 2 go on to iteration 400.
         assert_eq!(d["b"], Decision::Continue(400));
         assert_eq!(d["c"], Decision::Continue(400));
-        assert!(matches!(&d["a"], Decision::Stopped(w) if w.contains("successive halving")));
+        assert!(
+            matches!(&d["a"], Decision::Stopped(w) if w.to_string().contains("successive halving"))
+        );
         assert!(matches!(&d["d"], Decision::Stopped(_)));
         // At the last rung everyone alive is complete.
         let last = decide(&h, &Divergence::default(), &r, 2, &prog);
@@ -219,8 +279,14 @@ mod tests {
             0,
             &prog,
         );
-        assert!(matches!(&d["s"], Decision::Stopped(w) if w.contains("stuck")));
-        assert!(matches!(&d["n"], Decision::Stopped(w) if w.contains("non-finite")));
+        assert!(matches!(&d["s"], Decision::Stopped(w) if w.to_string().contains("stuck")));
+        assert!(matches!(&d["n"], Decision::Stopped(w) if w.to_string().contains("non-finite")));
+        assert_eq!(
+            d["n"],
+            Decision::Stopped(Stop::Diverged {
+                why: Diverged::NonFinite
+            })
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@ use anybipe_llm::round::RoundReport;
 use anybipe_llm::round::{Source, run_round};
 use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
 use anybipe_rewards::reflection::Reflection;
+use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, ROUND_FILE, SOURCE_FILE};
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use anybipe_stages::DesignArgs;
 use anyhow::{Context, Result, bail};
@@ -54,7 +55,7 @@ fn feedback_context(
     evaluation: Option<&Path>,
     training_failures: Option<&Path>,
 ) -> Result<FeedbackContext> {
-    let round: RoundReport = read_json(&previous.join("round.json"))?;
+    let round: RoundReport = read_json(&previous.join(ROUND_FILE))?;
     let best_report = round
         .candidates
         .iter()
@@ -62,13 +63,13 @@ fn feedback_context(
         .with_context(|| {
             format!(
                 "--best {best}: no such candidate in {}",
-                previous.join("round.json").display()
+                previous.join(ROUND_FILE).display()
             )
         })?;
-    let best_code = std::fs::read_to_string(best_report.dir.join("source.rs"))
+    let best_code = std::fs::read_to_string(best_report.dir.join(SOURCE_FILE))
         .with_context(|| format!("reading the source of --best {best}"))?;
     let code_of = |dir: &Path| {
-        std::fs::read_to_string(dir.join("source.rs")).unwrap_or_else(|_| "(no code)".into())
+        std::fs::read_to_string(dir.join(SOURCE_FILE)).unwrap_or_else(|_| "(no code)".into())
     };
     let mut failures: Vec<FailedCandidate> = round
         .candidates
@@ -89,7 +90,7 @@ fn feedback_context(
                 bail!(
                     "--training-failures {}: no candidate `{name}` in {}",
                     file.display(),
-                    previous.join("round.json").display()
+                    previous.join(ROUND_FILE).display()
                 );
             };
             failures.push(FailedCandidate {
@@ -244,7 +245,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     };
     let messages = prompts::conversation(cfg.conversation, system, task_text, last);
     let mut opts = anybipe_candidates::BatchOptions::new(
-        &args.out.join("candidates"),
+        &args.out.join(CANDIDATES_DIR),
         &path,
         crate::reward::worker_command()?,
     );
@@ -255,7 +256,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
         client = LlmClient::new(
             cfg,
             path.parent().unwrap_or(Path::new(".")),
-            &args.out.join("llm"),
+            &args.out.join(LLM_DIR),
         )?;
         println!(
             "asking {} at {} for {k} candidates",
@@ -326,6 +327,6 @@ pub fn run(args: DesignArgs) -> Result<()> {
         println!("request failed: {e}");
     }
     let json = serde_json::to_vec_pretty(&report)?;
-    anybipe_sim::codec::write_atomic(&args.out.join("round.json"), &json)?;
+    anybipe_runfiles::write_atomic(&args.out.join(ROUND_FILE), &json)?;
     Ok(())
 }

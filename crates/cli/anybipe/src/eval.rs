@@ -126,8 +126,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let rows =
             anybipe_eval::sweep::sweep(&task, &robot, policy, reward.as_ref(), &reads, &args.out)?;
         let table = anybipe_eval::sweep::table(&rows);
-        anybipe_sim::codec::write_atomic(&args.out.join("sweep.md"), table.as_bytes())?;
-        anybipe_sim::codec::write_atomic(
+        anybipe_runfiles::write_atomic(&args.out.join("sweep.md"), table.as_bytes())?;
+        anybipe_runfiles::write_atomic(
             &args.out.join("sweep.json"),
             &serde_json::to_vec_pretty(&rows)?,
         )?;

@@ -25,7 +25,7 @@ pub fn write(dir: &Path, out: Option<&Path>, compare: &[PathBuf]) -> Result<(Pat
         data.compare_with(other)?;
     }
     let page = out.map_or_else(|| dir.join(REPORT_FILE), Path::to_path_buf);
-    anybipe_sim::codec::write_atomic(&page, render_html(&data).as_bytes())
+    anybipe_runfiles::write_atomic(&page, render_html(&data).as_bytes())
         .with_context(|| format!("writing {}", page.display()))?;
     Ok((page, render_text(&data)))
 }

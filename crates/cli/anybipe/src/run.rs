@@ -1,10 +1,9 @@
 //! `anybipe run`: the closed loop (paper Algorithm 1) over worker processes, resumable.
-use anybipe_orchestrator::config::{LoopConfig, SupervisorKind};
-use anybipe_orchestrator::run::MANIFEST_FILE;
+use anybipe_orchestrator::config::{LoopConfig, RunConfig, SupervisorKind};
+use anybipe_orchestrator::manifest::{CONFIG_FILE, MANIFEST_FILE};
 use anybipe_orchestrator::{LocalProcesses, Preset, Runner, detect_gpus};
 use anybipe_sim::TaskConfig;
 use anyhow::{Context, Result, bail};
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// Arguments of `anybipe run`.
@@ -48,21 +47,11 @@ pub struct RunArgs {
     supervisor: Option<String>,
 }
 
-/// What a run folder's `config.toml` holds: everything needed to resume it.
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RunConfig {
-    task: PathBuf,
-    llm: Option<String>,
-    #[serde(rename = "loop")]
-    loop_cfg: LoopConfig,
-}
-
 /// Runs `anybipe run`.
 pub fn run(args: RunArgs) -> Result<()> {
     let (out, cfg) = match &args.resume {
         Some(dir) => {
-            let file = dir.join("config.toml");
+            let file = dir.join(CONFIG_FILE);
             let text = std::fs::read_to_string(&file).with_context(|| {
                 format!(
                     "--resume: reading {} (written by `anybipe run`)",
@@ -74,7 +63,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             (dir.clone(), cfg)
         }
         None => {
-            if args.out.join(MANIFEST_FILE).exists() || args.out.join("config.toml").exists() {
+            if args.out.join(MANIFEST_FILE).exists() || args.out.join(CONFIG_FILE).exists() {
                 bail!(
                     "{} already holds a run; continue it with --resume {} or choose another --out",
                     args.out.display(),
@@ -117,8 +106,8 @@ pub fn run(args: RunArgs) -> Result<()> {
             };
             std::fs::create_dir_all(&args.out)
                 .with_context(|| format!("creating {}", args.out.display()))?;
-            anybipe_sim::codec::write_atomic(
-                &args.out.join("config.toml"),
+            anybipe_runfiles::write_atomic(
+                &args.out.join(CONFIG_FILE),
                 toml::to_string_pretty(&cfg)?.as_bytes(),
             )?;
             (args.out.clone(), cfg)

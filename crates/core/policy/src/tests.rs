@@ -2,8 +2,8 @@
 use crate::export::{actor_model, node};
 use crate::*;
 use prost::Message;
-use tract_onnx::pb;
 use std::path::PathBuf;
+use tract_onnx::pb;
 
 /// The tests' own random stream (splitmix64): the crate depends on no simulator.
 struct Rng(u64);

@@ -6,6 +6,12 @@ use std::path::PathBuf;
 
 /// `round.json` of a round folder (see [`RoundReport`]).
 pub const ROUND_FILE: &str = "round.json";
+/// A round folder's folder of candidates, one folder per candidate.
+pub const CANDIDATES_DIR: &str = "candidates";
+/// A candidate folder's reward source, as checked and compiled.
+pub const SOURCE_FILE: &str = "source.rs";
+/// A round folder's LLM folder: requests, answers (the replay cache) and the ledger.
+pub const LLM_DIR: &str = "llm";
 
 /// The outcome of a candidate's path from text to a smoke-checked reward. The first categories
 /// stop the candidate; `Runnable` may still carry warnings.

@@ -7,7 +7,7 @@ use crate::feedback::Category;
 use crate::smoke::SmokeSettings;
 use crate::validate::validate;
 use crate::worker::{Job, WorkerCommand, smoke_in_worker};
-use anybipe_sim::codec::write_atomic;
+use anybipe_runfiles::write_atomic;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -179,7 +179,7 @@ pub fn check_batch(
         .collect();
     for (r, input) in reports.iter().zip(inputs) {
         std::fs::create_dir_all(&r.dir).map_err(|e| CandidateError::io(&r.dir, e))?;
-        let src = r.dir.join("source.rs");
+        let src = r.dir.join(anybipe_runfiles::round::SOURCE_FILE);
         std::fs::write(&src, &input.source).map_err(|e| CandidateError::io(&src, e))?;
     }
 

@@ -9,7 +9,7 @@ use crate::limits::{Finished, run_with_timeout};
 use crate::loaded::LoadedReward;
 use crate::sandbox::{self, Policy};
 use crate::smoke::{SmokeReport, SmokeSettings, smoke_check};
-use anybipe_sim::codec::write_atomic;
+use anybipe_runfiles::write_atomic;
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

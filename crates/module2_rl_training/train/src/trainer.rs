@@ -504,7 +504,7 @@ impl Trainer {
         });
         let path = self.opts.out_dir.join(REFLECTION_FILE);
         let json = serde_json::to_vec_pretty(&self.reflection).expect("reflection serialises");
-        anybipe_sim::codec::write_atomic(&path, &json).map_err(|e| TrainError::io(&path, e))
+        anybipe_runfiles::write_atomic(&path, &json).map_err(|e| TrainError::io(&path, e))
     }
 
     /// The reward reflection so far (samples of every term's episode mean over the run).

@@ -222,7 +222,7 @@ impl EvaluationFiles for Evaluation {
             (FEEDBACK_FILE, crate::feedback::feedback(self).into_bytes()),
         ] {
             let path = dir.join(name);
-            anybipe_sim::codec::write_atomic(&path, &bytes).map_err(io(path.clone()))?;
+            anybipe_runfiles::write_atomic(&path, &bytes).map_err(io(path.clone()))?;
         }
         Ok(())
     }

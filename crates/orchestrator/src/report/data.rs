@@ -1,6 +1,13 @@
 //! Gathers what the report shows from a run folder.
+use crate::config::RunConfig;
 use crate::costs::{Costs, StageCost};
-use crate::run::{CandidateRecord, MANIFEST_FILE, Manifest};
+use crate::manifest::{
+    CONFIG_FILE, CandidateRecord, DESIGN_DIR, EVAL_DIR, MANIFEST_FILE, Manifest, REFERENCE_DIR,
+    TRAIN_DIR, iteration_dir,
+};
+use anybipe_runfiles::evaluation::TABLE_FILE;
+use anybipe_runfiles::ledger::LEDGER_FILE;
+use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, SOURCE_FILE};
 use anybipe_tensorboard::reader::{Scalars, read_scalars};
 use std::path::{Path, PathBuf};
 
@@ -117,8 +124,10 @@ fn curve(dir: &Path) -> Vec<(i64, f32)> {
 
 /// Tokens of an iteration's LLM ledger (`design/llm/ledger.json`).
 fn tokens(dir: &Path) -> Option<(u64, u64, usize, f64)> {
-    let l: anybipe_runfiles::ledger::Ledger =
-        serde_json::from_slice(&std::fs::read(dir.join("design/llm/ledger.json")).ok()?).ok()?;
+    let l: anybipe_runfiles::ledger::Ledger = serde_json::from_slice(
+        &std::fs::read(dir.join(DESIGN_DIR).join(LLM_DIR).join(LEDGER_FILE)).ok()?,
+    )
+    .ok()?;
     let u = l.paid_usage();
     let replayed = l.entries.iter().filter(|e| e.replayed).count();
     Some((
@@ -135,7 +144,7 @@ impl ReportData {
         match (&self.reference, self.reference_e_train) {
             (Some(r), _) => {
                 let mut s = format!("trained first in this run, {} iterations", r.trained_to);
-                if let Some(l) = &r.light {
+                if let Some(l) = r.light_text() {
                     s.push_str(&format!("; SA {l} in the twin"));
                 }
                 if let Some(g) = &r.gait {
@@ -158,32 +167,25 @@ impl ReportData {
             )
         })?;
         let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| file_err(&mpath, e))?;
-        let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
-        let cfg: Option<toml::Table> = toml::from_str(&config).ok();
-        let loop_cfg = cfg
+        // The report still renders without the run's config (only what it says is then unknown).
+        let config = std::fs::read_to_string(dir.join(CONFIG_FILE)).unwrap_or_default();
+        let cfg: Option<RunConfig> = toml::from_str(&config).ok();
+        let supervisor = cfg
             .as_ref()
-            .and_then(|c| c.get("loop"))
-            .and_then(|l| l.as_table());
-        let supervisor = loop_cfg
-            .and_then(|l| l.get("supervisor"))
-            .and_then(|v| v.as_str())
-            .unwrap_or("unknown")
+            .map_or("unknown", |c| c.loop_cfg.supervisor.name())
             .to_string();
-        let full = loop_cfg
-            .and_then(|l| l.get("train_iterations"))
-            .and_then(|v| v.as_integer())
-            .unwrap_or(0) as usize;
+        let full = cfg.as_ref().map_or(0, |c| c.loop_cfg.train_iterations);
         let mut iterations = Vec::new();
         let mut training_iterations = 0;
         let mut fixed_iterations = 0;
         for it in &manifest.iterations {
-            let idir = dir.join(format!("iter_{}", it.index));
+            let idir = iteration_dir(dir, it.index);
             let candidates: Vec<CandidateRow> = it
                 .candidates
                 .iter()
                 .map(|c| CandidateRow {
                     record: c.clone(),
-                    curve: curve(&idir.join("train").join(&c.name)),
+                    curve: curve(&idir.join(TRAIN_DIR).join(&c.name)),
                 })
                 .collect();
             for c in &it.candidates {
@@ -202,7 +204,7 @@ impl ReportData {
                 tokens: tokens(&idir),
             });
         }
-        let reference = dir.join("reference");
+        let reference = dir.join(REFERENCE_DIR);
         let reference_selection: Option<anybipe_runfiles::Selection> =
             anybipe_runfiles::read_json(&reference.join(anybipe_runfiles::SELECTION_FILE)).ok();
         let reference_e_train = reference_selection.as_ref().map(|v| v.e_train);
@@ -221,7 +223,7 @@ impl ReportData {
                     .candidates
                     .iter()
                     .map(|c| &c.record)
-                    .filter(|c| c.light.is_some())
+                    .filter(|c| c.evaluated())
                     .collect();
                 ev.sort_by(|a, b| {
                     b.score
@@ -243,11 +245,14 @@ impl ReportData {
         });
         let (table2, code) = match &shown {
             Some((i, name, _)) => {
-                let idir = dir.join(format!("iter_{i}"));
+                let idir = iteration_dir(dir, *i);
                 (
-                    std::fs::read_to_string(idir.join("eval").join(name).join("table2.md")).ok(),
+                    std::fs::read_to_string(idir.join(EVAL_DIR).join(name).join(TABLE_FILE)).ok(),
                     std::fs::read_to_string(
-                        idir.join("design/candidates").join(name).join("source.rs"),
+                        idir.join(DESIGN_DIR)
+                            .join(CANDIDATES_DIR)
+                            .join(name)
+                            .join(SOURCE_FILE),
                     )
                     .ok(),
                 )

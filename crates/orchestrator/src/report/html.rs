@@ -2,6 +2,7 @@
 use super::data::{CandidateRow, ReportData};
 use super::num;
 use super::svg::{escape, line_chart};
+use crate::manifest::CandidateRecord;
 
 const STYLE: &str = "body{font-family:sans-serif;margin:24px;max-width:1100px;color:#222}\
 table{border-collapse:collapse;margin:8px 0 16px}th,td{border:1px solid #ccc;padding:3px 8px;font-size:13px}\
@@ -12,11 +13,11 @@ pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;overflow:auto;font-size
 .chart{display:block;margin:6px 0 14px}\
 #gait.walks{color:#2e8b3e;font-weight:bold}#gait.stands{color:#c0392b;font-weight:bold}";
 
-fn light_badge(light: Option<&str>) -> String {
-    match light {
-        Some(l @ ("green" | "yellow" | "red")) => format!(r#"<span class="light {l}">{l}</span>"#),
-        Some(other) => format!(r#"<span class="light none">{}</span>"#, escape(other)),
-        None => r#"<span class="light none">not evaluated</span>"#.into(),
+fn light_badge(c: &CandidateRecord) -> String {
+    match (c.light, &c.evaluation_error) {
+        (Some(l), _) => format!(r#"<span class="light {0}">{0}</span>"#, l.name()),
+        (None, Some(why)) => format!(r#"<span class="light none">{}</span>"#, escape(why)),
+        (None, None) => r#"<span class="light none">not evaluated</span>"#.into(),
     }
 }
 
@@ -75,10 +76,10 @@ fn candidate_row(i: usize, row: &CandidateRow) -> String {
         escape(&c.name),
         escape(&c.category),
         c.trained_to,
-        escape(&c.training),
+        escape(&c.training.to_string()),
         num(c.e_train, 4),
         num(c.score, 4),
-        light_badge(c.light.as_deref()),
+        light_badge(c),
         escape(c.reality.as_deref().unwrap_or("-"))
     )
 }

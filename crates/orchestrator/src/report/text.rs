@@ -28,7 +28,7 @@ pub fn render_text(d: &ReportData) -> String {
             .iter()
             .filter_map(|c| {
                 let r = &c.record;
-                r.light.as_ref().map(|l| format!("{}={l}", r.name))
+                r.light_text().map(|l| format!("{}={l}", r.name))
             })
             .collect();
         s.push_str(&format!(
