@@ -3,6 +3,7 @@
 //! `anybipe run` read it.
 use crate::supervisor::Stop;
 use anybipe_runfiles::evaluation::{Gait, Light};
+use anybipe_runfiles::round::Category;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -138,6 +139,26 @@ pub struct Best {
 }
 
 impl CandidateRecord {
+    /// A candidate as its design round left it: runnable (not trained yet) or not.
+    pub fn designed(name: String, category: Category) -> Self {
+        Self {
+            name,
+            category: category.label().to_string(),
+            trained_to: 0,
+            e_train: None,
+            score: None,
+            training: if category.is_runnable() {
+                Training::NotTrained
+            } else {
+                Training::NotRunnable
+            },
+            light: None,
+            evaluation_error: None,
+            reality: None,
+            gait: None,
+        }
+    }
+
     /// Its SA light's name, or why it has none although it was to be evaluated.
     pub fn light_text(&self) -> Option<String> {
         match (&self.light, &self.evaluation_error) {

@@ -1,0 +1,182 @@
+//! Module 3 in the loop: the twin evaluation and SA of a selected candidate, and only for one
+//! that passed SA in the twin, its real-robot logs (the deployment hook's and the user's).
+use super::{Runner, Watched, iteration_dir, read_json, s};
+use crate::scheduler::Job;
+use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation, Light};
+use anybipe_stages::{EvalArgs, Stage};
+use std::path::{Path, PathBuf};
+
+/// What the evaluation stage found for one candidate.
+#[derive(Debug, Default)]
+pub(super) struct Evaluated {
+    /// SA's light, when the evaluation ran.
+    pub(super) light: Option<Light>,
+    /// Why there is none although the evaluation was to run.
+    pub(super) error: Option<String>,
+    /// What happened in reality (logs evaluated, or why there are none).
+    pub(super) reality: Option<String>,
+}
+
+impl Evaluated {
+    pub(super) fn light(light: Light, reality: Option<String>) -> Self {
+        Self {
+            light: Some(light),
+            error: None,
+            reality,
+        }
+    }
+}
+
+impl Runner<'_> {
+    /// The real-robot logs of a candidate that passed SA in the twin: the deployment hook's log
+    /// (the hook runs once; its log is kept) and the logs in `<reality_logs>/iter_<i>/<name>/`,
+    /// with why the hook gave none when it was configured and failed.
+    pub(super) fn reality_logs(
+        &mut self,
+        i: usize,
+        name: &str,
+        policy: &Path,
+        eval: &Path,
+        logs: &Path,
+    ) -> (Vec<PathBuf>, Option<String>) {
+        let mut found = Vec::new();
+        let mut problem = None;
+        if !self.cfg.deploy_hook.is_empty() {
+            let log = eval.join("reality").join("deploy.mcap");
+            if !log.exists() {
+                (self.observer).event(&format!(
+                    "iteration {i}: deployment hook for {name} (passed SA in the twin)"
+                ));
+                let mut job = self.job_with_args(
+                    &format!("deploy_{name}"),
+                    vec!["-c".into(), self.cfg.deploy_hook.clone()],
+                    1,
+                    logs,
+                );
+                job.program = PathBuf::from("/bin/sh");
+                // The user's own command: it gets the user's environment (ROS, robot set-up).
+                job.inherit_env = true;
+                job.env = vec![
+                    ("ANYBIPE_POLICY".into(), s(policy)),
+                    ("ANYBIPE_TASK".into(), s(&self.task)),
+                    ("ANYBIPE_ITERATION".into(), i.to_string()),
+                    ("ANYBIPE_CANDIDATE".into(), name.to_string()),
+                    ("ANYBIPE_LOG".into(), s(&log)),
+                ];
+                let _ = std::fs::create_dir_all(eval.join("reality"));
+                let (outcome, stderr) =
+                    self.run_one(job, Watched::stage(Some(i), "deploy", Some(name)));
+                if !outcome.is_success() {
+                    problem = Some(format!(
+                        "deployment hook {} (log: {})",
+                        outcome.describe(),
+                        stderr.display()
+                    ));
+                } else if !log.exists() {
+                    problem = Some(format!(
+                        "the deployment hook wrote no log at {}",
+                        log.display()
+                    ));
+                }
+            }
+            if log.exists() {
+                found.push(log);
+            }
+        }
+        if !self.cfg.reality_logs.is_empty() {
+            let dir = iteration_dir(Path::new(&self.cfg.reality_logs), i).join(name);
+            let mut in_dir: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                .collect();
+            in_dir.sort();
+            found.extend(in_dir);
+        }
+        (found, problem)
+    }
+
+    /// `anybipe eval` of a candidate's policy into `out`, with real-robot logs when given.
+    pub(super) fn eval_job(
+        &self,
+        job: &str,
+        policy: &Path,
+        reward: &Path,
+        out: &Path,
+        logs: &[PathBuf],
+        log_dir: &Path,
+    ) -> Job {
+        let mut a = EvalArgs::new(
+            Some(policy.to_path_buf()),
+            self.task.clone(),
+            s(reward),
+            out.to_path_buf(),
+        );
+        a.logs = logs.to_vec();
+        a.overwrite = true;
+        self.job(job, &Stage::Eval(a), 1, log_dir)
+    }
+
+    /// Twin evaluation and SA of one selected candidate (skipped when its evaluation exists),
+    /// then, if it passed SA's base level, its reality logs.
+    pub(super) fn evaluate(
+        &mut self,
+        i: usize,
+        name: &str,
+        policy: &Path,
+        reward: &Path,
+        e: &Path,
+        logs: &Path,
+    ) -> Evaluated {
+        let file = e.join(EVALUATION_FILE);
+        if !file.exists() && policy.exists() {
+            (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
+            let job = self.eval_job(&format!("eval_{name}"), policy, reward, e, &[], logs);
+            let (outcome, _) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            if !outcome.is_success() {
+                return Evaluated {
+                    error: Some(format!("evaluation failed: {}", outcome.describe())),
+                    ..Evaluated::default()
+                };
+            }
+        }
+        let Ok(ev) = read_json::<Evaluation>(&file) else {
+            return Evaluated::default();
+        };
+        let twin_light = ev.light();
+        if !twin_light.deployable() {
+            let why = "not deployed: failed SA in the twin".to_string();
+            return Evaluated::light(twin_light, Some(why));
+        }
+        if !ev.reality.is_empty() {
+            let n = ev.reality.len();
+            let done = format!("{n} real-robot log(s) evaluated");
+            return Evaluated::light(twin_light, Some(done));
+        }
+        // Only what passed SA in the twin may go to a robot.
+        let (found, mut problem) = self.reality_logs(i, name, policy, e, logs);
+        if !found.is_empty() {
+            (self.observer).event(&format!(
+                "iteration {i}: reality evaluation of {name} ({} logs)",
+                found.len()
+            ));
+            let job = self.eval_job(&format!("reality_{name}"), policy, reward, e, &found, logs);
+            let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            if !outcome.is_success() {
+                problem = Some(format!(
+                    "reality evaluation {} (log: {})",
+                    outcome.describe(),
+                    log.display()
+                ));
+            }
+        }
+        match read_json::<Evaluation>(&file) {
+            Ok(ev) if !ev.reality.is_empty() => Evaluated::light(
+                ev.light(),
+                Some(format!("{} real-robot log(s) evaluated", ev.reality.len())),
+            ),
+            _ => Evaluated::light(twin_light, problem),
+        }
+    }
+}
