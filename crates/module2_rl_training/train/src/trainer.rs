@@ -95,6 +95,15 @@ pub struct Summary {
     pub early_stop: Option<EarlyStop>,
 }
 
+/// What one rollout gave besides the rollout storage: the finished episodes' term and monitor
+/// sums, their count, and the seconds it took.
+struct Collected {
+    term_sums: Vec<f64>,
+    monitor_sums: Vec<f64>,
+    finished: usize,
+    seconds: f64,
+}
+
 /// A training run in progress.
 pub struct Trainer {
     pub env: LocomotionEnv,
@@ -310,9 +319,63 @@ impl Trainer {
 
     /// One iteration: rollout, returns, update, logs.
     fn iterate(&mut self) -> Result<IterationLog, TrainError> {
-        let it_start = Instant::now();
         let reward0 = self.env.reward_seconds();
         let physics0 = self.env.physics_seconds();
+        let c = self.collect()?;
+        let (losses, beta, learning_s) = self.learn()?;
+        let (collection_s, finished) = (c.seconds, c.finished);
+        let (finished_sums, finished_monitor) = (c.term_sums, c.monitor_sums);
+        let episode_s = self.env.task().env.episode_length_s as f32;
+        let n = self.env.num_envs();
+        self.iteration += 1;
+        let steps = (n * self.cfg.num_steps_per_env) as u64;
+        self.total_steps += steps;
+        let total_s = collection_s + learning_s;
+        self.total_seconds += total_s;
+        let mean = |q: &VecDeque<f32>| {
+            if q.is_empty() {
+                0.0
+            } else {
+                q.iter().sum::<f32>() / q.len() as f32
+            }
+        };
+        let remaining = self.cfg.max_iterations.saturating_sub(self.iteration) as f64;
+        let log = IterationLog {
+            iteration: self.iteration,
+            max_iterations: self.cfg.max_iterations,
+            env_steps_per_s: steps as f64 / total_s,
+            mean_reward: mean(&self.recent_returns),
+            mean_episode_length: mean(&self.recent_lengths),
+            mean_success: mean(&self.recent_success),
+            collection_s,
+            learning_s,
+            reward_s: self.env.reward_seconds() - reward0,
+            physics_s: self.env.physics_seconds() - physics0,
+            total_s: self.total_seconds,
+            eta_s: remaining * self.total_seconds / self.iteration.max(1) as f64,
+            beta,
+            mean_std: self.ac.mean_std(),
+            losses,
+            terrain_level: self.env.mean_terrain_level(),
+        };
+        self.write_logs(&log, &finished_sums, &finished_monitor, finished)?;
+        if finished > 0 {
+            let per_s = |v: &[f64]| {
+                v.iter()
+                    .map(|s| s / finished as f64 / episode_s as f64)
+                    .collect()
+            };
+            self.last_means = Some((per_s(&finished_sums), per_s(&finished_monitor)));
+        }
+        self.sample_reflection(&log)?;
+        Ok(log)
+    }
+
+    /// The rollout: `num_steps_per_env` steps of every env under the current policy (and the
+    /// teacher's actions beside them), the finished episodes' sums, then the returns and
+    /// advantages (GAE) with the last value as bootstrap.
+    fn collect(&mut self) -> Result<Collected, TrainError> {
+        let it_start = Instant::now();
         let (n, na) = (self.env.num_envs(), self.env.num_actions());
         let (no, nc) = (self.rollout.num_obs, self.rollout.num_critic_obs);
         let sigma: Vec<f32> = self.ac.log_std().iter().map(|l| l.exp()).collect();
@@ -426,7 +489,18 @@ impl Trainer {
         let a = &self.cfg.algorithm;
         self.rollout
             .compute_returns(&values, a.gamma, a.lam, a.normalize_advantage);
-        let collection_s = it_start.elapsed().as_secs_f64();
+        Ok(Collected {
+            term_sums: finished_sums,
+            monitor_sums: finished_monitor,
+            finished,
+            seconds: it_start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The PPO update on the collected rollout, with the teacher term at this iteration's beta;
+    /// returns the losses, the beta and the seconds it took. A parameter that went non-finite
+    /// ends the run.
+    fn learn(&mut self) -> Result<(UpdateStats, f32, f64), TrainError> {
         let learn_start = Instant::now();
         let beta = if self.reference.is_some() {
             self.cfg.reference.beta_at(self.iteration)
@@ -443,48 +517,7 @@ impl Trainer {
                 what: "a network parameter is NaN or infinite".into(),
             });
         }
-        self.iteration += 1;
-        let steps = (n * self.cfg.num_steps_per_env) as u64;
-        self.total_steps += steps;
-        let total_s = collection_s + learning_s;
-        self.total_seconds += total_s;
-        let mean = |q: &VecDeque<f32>| {
-            if q.is_empty() {
-                0.0
-            } else {
-                q.iter().sum::<f32>() / q.len() as f32
-            }
-        };
-        let remaining = self.cfg.max_iterations.saturating_sub(self.iteration) as f64;
-        let log = IterationLog {
-            iteration: self.iteration,
-            max_iterations: self.cfg.max_iterations,
-            env_steps_per_s: steps as f64 / total_s,
-            mean_reward: mean(&self.recent_returns),
-            mean_episode_length: mean(&self.recent_lengths),
-            mean_success: mean(&self.recent_success),
-            collection_s,
-            learning_s,
-            reward_s: self.env.reward_seconds() - reward0,
-            physics_s: self.env.physics_seconds() - physics0,
-            total_s: self.total_seconds,
-            eta_s: remaining * self.total_seconds / self.iteration.max(1) as f64,
-            beta,
-            mean_std: self.ac.mean_std(),
-            losses,
-            terrain_level: self.env.mean_terrain_level(),
-        };
-        self.write_logs(&log, &finished_sums, &finished_monitor, finished)?;
-        if finished > 0 {
-            let per_s = |v: &[f64]| {
-                v.iter()
-                    .map(|s| s / finished as f64 / episode_s as f64)
-                    .collect()
-            };
-            self.last_means = Some((per_s(&finished_sums), per_s(&finished_monitor)));
-        }
-        self.sample_reflection(&log)?;
-        Ok(log)
+        Ok((losses, beta, learning_s))
     }
 
     /// At the reflection's sampling iterations, records the latest episode means and rewrites the file.

@@ -21,8 +21,15 @@
 //! let norm = adam.step(&mut params, &grad, Some(1.0));
 //! ```
 
+mod activation;
 mod adam;
+mod kernels;
 mod mlp;
+mod par;
+#[cfg(test)]
+mod tests;
 
+pub use activation::{Activation, elu, exp, expm1, relu, tanh};
 pub use adam::{Adam, clip_coefficient, clip_grad_norm, grad_norm};
-pub use mlp::{Activation, Mlp, NnError, Par, Workspace, elu, exp, expm1, relu, tanh};
+pub use mlp::{Mlp, NnError, Workspace};
+pub use par::Par;
