@@ -216,7 +216,9 @@ impl LoopConfig {
                 "`iterations`, `k` and `train_iterations` must be at least 1".into(),
             ));
         }
-        if !(cfg.c_bs > 0.0 && cfg.c_bs <= 1.0) || !(cfg.keep > 0.0 && cfg.keep <= 1.0) {
+        // Written so that NaN is out of range too.
+        let share = |x: f64| x > 0.0 && x <= 1.0;
+        if !share(cfg.c_bs) || !share(cfg.keep) {
             return Err(err("`c_bs` and `keep` must be in (0, 1]".into()));
         }
         let base = path.parent().unwrap_or(Path::new("."));

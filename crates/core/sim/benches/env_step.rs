@@ -6,6 +6,7 @@
 //! - `physics`: the env's own time inside `mj_step` (measured in the env), so `overhead` compares
 //!   the env against exactly the physics it ran, free of the difference in robot states that makes
 //!   the raw loop's states differ from the env's.
+//!
 //! Both loops run inside their thread pool, as a trainer does. Figures are medians over
 //! interleaved rounds. The bar: overhead under 15 %.
 //!

@@ -132,7 +132,7 @@ impl<T: Codec> Codec for Vec<T> {
 
 impl Codec for String {
     fn put(&self, w: &mut Writer) {
-        self.as_bytes().len().put(w);
+        self.len().put(w);
         w.raw(self.as_bytes());
     }
     fn get(r: &mut Reader) -> Result<Self, CodecError> {

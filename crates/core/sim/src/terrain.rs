@@ -290,7 +290,7 @@ fn tile_heights(ty: TileType, d: f64, cpt: usize, h: f64, col: usize, rng: &mut 
         TileType::Flat => {}
         TileType::Rough => add_noise(&mut out, n, h, 0.02 + 0.06 * d, rng),
         TileType::SmoothSlope | TileType::RoughSlope => {
-            let slope = 0.4 * d * if col % 2 == 0 { 1.0 } else { -1.0 };
+            let slope = 0.4 * d * if col.is_multiple_of(2) { 1.0 } else { -1.0 };
             for v in 0..n {
                 for u in 0..n {
                     out[v * n + u] = (slope * (half - ring(u, v).max(platform))) as f32;

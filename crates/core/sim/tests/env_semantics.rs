@@ -261,7 +261,7 @@ fn rewards_are_terms_times_dt_and_episode_sums_add_up() {
 #[test]
 fn observations_follow_the_legged_gym_layout_and_scales() {
     let mut env = quiet_env("pointfoot", "", "obs");
-    let out = env.step(&vec![0.5; 4 * 6]);
+    let out = env.step(&[0.5; 4 * 6]);
     let obs = out.obs[..30].to_vec();
     let s = env.state(0).clone();
     for k in 0..3 {
@@ -288,13 +288,13 @@ fn noise_perturbs_only_the_policy_observation() {
         "[observations.noise]\nenabled = true\n",
         "noise",
     );
-    let out = noisy.step(&vec![0.0; 24]);
+    let out = noisy.step(&[0.0; 24]);
     let (obs, privileged) = (out.obs[..30].to_vec(), out.privileged_obs[..30].to_vec());
     assert_ne!(obs, privileged, "noise on");
     // Commands and actions carry no noise.
     assert_eq!(obs[9..12], privileged[9..12]);
     let mut clean = quiet_env("pointfoot", "", "clean");
-    let out = clean.step(&vec![0.0; 24]);
+    let out = clean.step(&[0.0; 24]);
     assert_eq!(out.obs[..30], out.privileged_obs[..30]);
 }
 
@@ -382,10 +382,7 @@ fn diverging_physics_ends_the_episode_as_non_finite() {
         let out = env.step(&vec![a; n]);
         causes.extend(out.finished.iter().map(|f| f.cause.clone()));
     }
-    assert!(
-        causes.iter().any(|c| *c == Termination::NonFinite),
-        "{causes:?}"
-    );
+    assert!(causes.contains(&Termination::NonFinite), "{causes:?}");
 }
 
 #[test]

@@ -269,7 +269,7 @@ impl Steering {
                     continue;
                 };
                 let mut nums = fig
-                    .split(|c: char| c == ' ' || c == '(' || c == ')')
+                    .split([' ', '(', ')'])
                     .filter_map(|t| t.parse::<f64>().ok());
                 if let (Some(v), Some(target)) = (nums.next(), nums.next())
                     && target.abs() > 1e-9

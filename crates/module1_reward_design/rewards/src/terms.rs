@@ -8,9 +8,12 @@ pub struct FnTerms {
     fns: Vec<fn(&State) -> f32>,
 }
 
+/// A reward term in candidate form: `pub fn <term>(s: &State) -> f32`.
+pub type TermFn = fn(&State) -> f32;
+
 impl FnTerms {
     /// Terms from (name, function) pairs, in order.
-    pub fn new(terms: &[(&str, fn(&State) -> f32)]) -> Self {
+    pub fn new(terms: &[(&str, TermFn)]) -> Self {
         Self {
             names: terms.iter().map(|(n, _)| n.to_string()).collect(),
             fns: terms.iter().map(|(_, f)| *f).collect(),

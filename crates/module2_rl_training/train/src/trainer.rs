@@ -95,6 +95,10 @@ pub struct Summary {
     pub early_stop: Option<EarlyStop>,
 }
 
+/// Builds the teacher for the env and config a run has (after a resume, from the same spec).
+pub type BuildReference =
+    dyn Fn(&LocomotionEnv, &TrainConfig) -> Result<Box<dyn ReferencePolicy>, TrainError>;
+
 /// What one rollout gave besides the rollout storage: the finished episodes' term and monitor
 /// sums, their count, and the seconds it took.
 struct Collected {
@@ -134,9 +138,7 @@ impl Trainer {
     pub fn new(
         mut env: LocomotionEnv,
         reward: Arc<dyn RewardFn>,
-        reference: Option<
-            &dyn Fn(&LocomotionEnv, &TrainConfig) -> Result<Box<dyn ReferencePolicy>, TrainError>,
-        >,
+        reference: Option<&BuildReference>,
         opts: TrainOptions,
     ) -> Result<Self, TrainError> {
         let task_path = env.task().path.clone();
@@ -223,10 +225,10 @@ impl Trainer {
             cfg,
             opts,
         };
-        if t.opts.resume {
-            if let Some(path) = Checkpoint::latest(&t.opts.out_dir) {
-                t.restore(&path)?;
-            }
+        if t.opts.resume
+            && let Some(path) = Checkpoint::latest(&t.opts.out_dir)
+        {
+            t.restore(&path)?;
         }
         Ok(t)
     }
@@ -292,7 +294,7 @@ impl Trainer {
                 summary.early_stop = Some(EarlyStop::Success { threshold });
             }
             let done = self.iteration == end || summary.early_stop.is_some();
-            if self.iteration % self.cfg.save_interval.max(1) == 0 || done {
+            if self.iteration.is_multiple_of(self.cfg.save_interval.max(1)) || done {
                 let path = self
                     .opts
                     .out_dir

@@ -203,7 +203,7 @@ fn the_pd_balance_controller_steps_toward_the_fall() {
     let mut pd = from_spec("pd", &env, &cfg).unwrap();
     // Let the robot topple a little under zero actions, then compare the hip command with the pitch.
     for _ in 0..10 {
-        env.step(&vec![0.0; 48]);
+        env.step(&[0.0; 48]);
     }
     let obs = env.output().obs.to_vec();
     let mut out = vec![0.0; 48];

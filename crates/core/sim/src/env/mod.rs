@@ -21,6 +21,9 @@ use rayon::prelude::*;
 use slot::Slot;
 use std::sync::Arc;
 
+/// One env's part of a step in the parallel loop: its slot and actions, its observation rows.
+type SlotRows<'a> = ((&'a mut Slot, &'a [f32]), (&'a mut [f32], &'a mut [f32]));
+
 /// Version tag of env snapshots.
 const SNAPSHOT_MAGIC: &str = "anybipe-env-snapshot-1";
 
@@ -238,7 +241,7 @@ impl LocomotionEnv {
         );
         let shared = &self.shared;
         // Each env writes its observations straight into its rows of the output, in the parallel part.
-        let work = |((slot, a), (o, p)): ((&mut Slot, &[f32]), (&mut [f32], &mut [f32]))| {
+        let work = |((slot, a), (o, p)): SlotRows| {
             let t0 = std::time::Instant::now();
             slot.step(shared, a);
             o.copy_from_slice(&slot.obs);

@@ -218,12 +218,12 @@ impl Slot {
         self.read_state(shared);
         let step = self.state.episode_step;
         let every = |seconds: f64| ((seconds / dt).round() as u32).max(1);
-        if step % every(task.commands.resampling_time) == 0 {
+        if step.is_multiple_of(every(task.commands.resampling_time)) {
             self.resample_commands(shared);
         }
         self.update_heading_command(shared);
         let push = &task.domain_rand.push;
-        if push.enabled && step % every(push.interval_s) == 0 {
+        if push.enabled && step.is_multiple_of(every(push.interval_s)) {
             let m = push.max_vel_xy as f32;
             let (vx, vy) = (
                 self.rng.uniform(-m, m) as f64,

@@ -4,9 +4,9 @@ use super::activation::*;
 use super::kernels::*;
 use super::mlp::*;
 use super::par::Par;
-use serde::Deserialize;
 use anybipe_sim::rng::Rng;
 use proptest::prelude::*;
+use serde::Deserialize;
 
 fn act64(a: Activation, x: f64) -> f64 {
     match a {

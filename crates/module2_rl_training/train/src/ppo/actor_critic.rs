@@ -15,6 +15,7 @@ pub struct ActorCritic {
 
 impl ActorCritic {
     /// Fresh networks (PyTorch's default Linear init) with log-std at `ln(init_noise_std)`.
+    #[allow(clippy::too_many_arguments)] // rsl_rl's ActorCritic takes the same, by name.
     pub fn new(
         num_obs: usize,
         num_critic_obs: usize,
