@@ -204,8 +204,8 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let prompt_dir = args.out.join("prompts");
     std::fs::create_dir_all(&prompt_dir)
         .with_context(|| format!("creating {}", prompt_dir.display()))?;
-    std::fs::write(prompt_dir.join("system.md"), &system)?;
-    std::fs::write(prompt_dir.join("task.md"), &task_text)?;
+    anybipe_runfiles::write_atomic(&prompt_dir.join("system.md"), system.as_bytes())?;
+    anybipe_runfiles::write_atomic(&prompt_dir.join("task.md"), task_text.as_bytes())?;
     let feedback = match (
         &args.previous,
         &args.trained,
@@ -230,7 +230,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let last = match &feedback {
         Some(f) => {
             let text = prompts::feedback_prompt(&templates, f)?;
-            std::fs::write(prompt_dir.join("feedback.md"), &text)?;
+            anybipe_runfiles::write_atomic(&prompt_dir.join("feedback.md"), text.as_bytes())?;
             println!(
                 "feedback prompt compiled from {} (written to {})",
                 args.trained

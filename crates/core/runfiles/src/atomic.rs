@@ -52,13 +52,28 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let written = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        drop(f);
+        commit_atomic(&tmp, path)
     })();
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    written?;
+    written
+}
+
+/// The end of an atomic write whose temporary file was written by a streaming writer (a log
+/// recorded step by step): fsync of `tmp`, rename over `path`, fsync of the folder. [`write_atomic`]
+/// ends the same way.
+pub fn commit_atomic(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(tmp)?
+        .sync_all()?;
+    std::fs::rename(tmp, path)?;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     // The folder's entry: on Linux a directory opened read-only can be synced.
     std::fs::File::open(dir)?.sync_all()
 }

@@ -9,7 +9,7 @@ pub mod evaluation;
 pub mod ledger;
 pub mod round;
 
-pub use atomic::{RunFileError, read_json, write_atomic, write_json};
+pub use atomic::{RunFileError, commit_atomic, read_json, write_atomic, write_json};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -180,7 +180,7 @@ pub fn check_batch(
     for (r, input) in reports.iter().zip(inputs) {
         std::fs::create_dir_all(&r.dir).map_err(|e| CandidateError::io(&r.dir, e))?;
         let src = r.dir.join(anybipe_runfiles::round::SOURCE_FILE);
-        std::fs::write(&src, &input.source).map_err(|e| CandidateError::io(&src, e))?;
+        write_atomic(&src, input.source.as_bytes()).map_err(|e| CandidateError::io(&src, e))?;
     }
 
     let start = Instant::now();

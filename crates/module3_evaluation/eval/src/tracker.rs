@@ -471,7 +471,7 @@ impl TrackerWriter {
             message: e.to_string(),
         })?;
         drop(self.writer);
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| LogError::Io {
+        anybipe_runfiles::commit_atomic(&self.tmp, &self.path).map_err(|e| LogError::Io {
             path: self.path.clone(),
             source: e,
         })?;
