@@ -138,6 +138,7 @@ fn mujoco_is_linked_only_where_something_steps_it() {
         "anybipe-stages",
         "anybipe-tensorboard",
         "anybipe-policy",
+        "anybipe-rewards",
         "anybipe-orchestrator",
         "anybipe-testserver",
     ] {

@@ -5,10 +5,12 @@
 //! docs into the Markdown variable reference table that the LLM prompts quote.
 
 mod layout;
+mod reward;
 mod state;
 mod table;
 
 pub use layout::{field_offsets, layout_fingerprint};
 
+pub use reward::RewardFn;
 pub use state::State;
 pub use table::{CatalogField, catalog_fields, reference_table};

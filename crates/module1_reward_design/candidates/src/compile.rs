@@ -24,6 +24,10 @@ pub const STATE_SOURCES: &[(&str, &str)] = &[
         "layout.rs",
         include_str!("../../../core/state/src/layout.rs"),
     ),
+    (
+        "reward.rs",
+        include_str!("../../../core/state/src/reward.rs"),
+    ),
     ("state.rs", include_str!("../../../core/state/src/state.rs")),
     ("table.rs", include_str!("../../../core/state/src/table.rs")),
 ];

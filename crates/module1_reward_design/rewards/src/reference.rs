@@ -146,7 +146,7 @@ mod tests {
 
     #[test]
     fn pointfoot_reference_rewards_a_good_standing_state() {
-        use anybipe_sim::RewardFn;
+        use anybipe_state::RewardFn;
         let r = for_robot("pointfoot").expect("shipped");
         let mut s = anybipe_state::State::sized(6, 2, 6);
         s.base_height = 0.62;
@@ -171,7 +171,7 @@ mod tests {
 
     /// Every term of `robot`'s reference reward evaluated on `s`, by name.
     fn evaluate(robot: &str, s: &anybipe_state::State) -> std::collections::HashMap<String, f32> {
-        use anybipe_sim::RewardFn;
+        use anybipe_state::RewardFn;
         let r = for_robot(robot).expect("shipped");
         let mut out = vec![0.0; r.term_names().len()];
         r.evaluate(s, &mut out);

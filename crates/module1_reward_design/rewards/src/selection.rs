@@ -61,13 +61,16 @@ impl Default for SelectionConfig {
 impl SelectionConfig {
     /// Parses the `[selection]` table of the task file at `path` (absent: E_train alone).
     pub fn from_task(path: &Path, table: Option<&toml::Table>) -> Result<Self, SelectionError> {
-        let mut cfg: SelectionConfig =
-            anybipe_sim::config::parse_section(table).map_err(|message| {
-                SelectionError::Invalid {
-                    path: path.to_path_buf(),
-                    message,
-                }
-            })?;
+        let invalid = |message: String| SelectionError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        };
+        let mut cfg: SelectionConfig = match table {
+            None => SelectionConfig::default(),
+            Some(t) => toml::Value::Table(t.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| invalid(e.message().to_string()))?,
+        };
         cfg.path = path.to_path_buf();
         Ok(cfg)
     }

@@ -1,4 +1,4 @@
-use anybipe_sim::RewardFn;
+use anybipe_state::RewardFn;
 use anybipe_state::State;
 
 /// A reward made of plain Rust functions, one per term.

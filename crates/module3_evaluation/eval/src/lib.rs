@@ -10,6 +10,7 @@ pub mod evaluation;
 pub mod feedback;
 pub mod homomorphic;
 pub mod mapping;
+pub mod observe;
 pub mod safety;
 pub mod sweep;
 pub mod tracker;

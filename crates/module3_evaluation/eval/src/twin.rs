@@ -6,7 +6,8 @@
 //! the policy's order and the hardware's. Every control step goes to the state-tracker log.
 use crate::config::{JointOrder, Segment, Solver, TwinConfig};
 use crate::error::EvalError;
-use crate::estimator::{Kinematics, VelocityEstimator, projected_gravity};
+use crate::estimator::projected_gravity;
+use crate::observe::{Measurement, ObservationBuilder};
 use crate::tracker::{Event, EventKind, Imu, Meta, SimTruth, StepRecord, TrackerWriter};
 use anybipe_policy::OnnxPolicy;
 use anybipe_sim::config::TerrainKind;
@@ -19,94 +20,6 @@ use mujoco_rs::prelude::*;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// Where one policy input comes from on a robot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Input {
-    LinVel(usize),
-    AngVel(usize),
-    Gravity(usize),
-    Command(usize),
-    DofPos(usize),
-    DofVel(usize),
-    Action(usize),
-    GaitSin,
-    GaitCos,
-}
-
-/// Resolves an observation name of the training layout to a measurable input.
-fn input_of(name: &str, joints: &[String]) -> Option<Input> {
-    let axis = |s: &str| ["x", "y", "z"].iter().position(|a| *a == s);
-    let joint = |s: &str| joints.iter().position(|j| j == s);
-    if let Some(a) = name.strip_prefix("base_lin_vel_") {
-        return axis(a).map(Input::LinVel);
-    }
-    if let Some(a) = name.strip_prefix("base_ang_vel_") {
-        return axis(a).map(Input::AngVel);
-    }
-    if let Some(a) = name.strip_prefix("projected_gravity_") {
-        return axis(a).map(Input::Gravity);
-    }
-    match name {
-        "command_lin_vel_x" => return Some(Input::Command(0)),
-        "command_lin_vel_y" => return Some(Input::Command(1)),
-        "command_ang_vel_yaw" => return Some(Input::Command(2)),
-        "gait_sin" => return Some(Input::GaitSin),
-        "gait_cos" => return Some(Input::GaitCos),
-        _ => {}
-    }
-    if let Some(j) = name.strip_prefix("dof_pos_") {
-        return joint(j).map(Input::DofPos);
-    }
-    if let Some(j) = name.strip_prefix("dof_vel_") {
-        return joint(j).map(Input::DofVel);
-    }
-    name.strip_prefix("action_")
-        .and_then(joint)
-        .map(Input::Action)
-}
-
-/// The policy's inputs, checked against the robot: names from the file's `obs_names`, or the
-/// task's layout when the file has none (then the sizes must agree).
-fn policy_inputs(
-    policy: &OnnxPolicy,
-    layout: &[String],
-    joints: &[String],
-    num_dof: usize,
-) -> Result<Vec<Input>, EvalError> {
-    let err = |message: String| EvalError::Policy {
-        path: policy.path().to_path_buf(),
-        message,
-    };
-    if policy.output_size() != num_dof {
-        return Err(err(format!(
-            "the policy outputs {} actions, but the robot has {num_dof} actuated joints",
-            policy.output_size()
-        )));
-    }
-    let names = match policy.obs_names() {
-        Some(n) => n,
-        None if policy.input_size() == layout.len() => layout.to_vec(),
-        None => {
-            return Err(err(format!(
-                "the policy reads {} inputs, but the task's observation has {} (and the file names none)",
-                policy.input_size(),
-                layout.len()
-            )));
-        }
-    };
-    names
-        .iter()
-        .map(|n| {
-            input_of(n, joints).ok_or_else(|| {
-                err(format!(
-                    "the policy reads `{n}`, which a deployment cannot measure (a robot gives IMU, \
-                     encoders, the velocity estimate, the command and the last action)"
-                ))
-            })
-        })
-        .collect()
-}
 
 /// Hardware order of the joints: index `k` of a log vector is policy joint `order[k]`.
 pub fn hardware_order(
@@ -330,22 +243,22 @@ impl Twin<'_> {
         let (robot, model, spawn) = self.world(scenario)?;
         let joint_names: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
         let n = joint_names.len();
-        let layout = anybipe_sim::ObsLayout::new(self.task, &robot);
-        let inputs = policy_inputs(self.policy, &layout.policy, &joint_names, n)?;
         let hw = hardware_order(&cfg.joint_order, &joint_names, &self.task.path)?;
         let decimation = self.decimation();
         let control_dt = cfg.sim_dt * decimation as f64;
         let schedule = cfg.schedule_or(self.default_track());
         let planned_s: f64 = schedule.iter().map(|s| s.duration_s).sum();
         let steps = (planned_s / control_dt).round() as usize;
-        let s = &self.task.observations.scales;
-        let clip_obs = self.task.env.clip_observations as f32;
         let clip_act = self.task.env.clip_actions as f32;
         let latency_steps = (cfg.latency_s / cfg.sim_dt).round() as usize;
         let mut rng = Rng::new(cfg.seed, 0x7_717);
-        let mut kin = Kinematics::new(&robot);
-        let mut est =
-            VelocityEstimator::new(cfg.estimator_alpha, control_dt, kin.foot_stand_height);
+        let mut builder = ObservationBuilder::new(
+            self.task,
+            &robot,
+            self.policy,
+            control_dt,
+            cfg.estimator_alpha,
+        )?;
         let mut data = MjData::new(model.clone());
         let (b, v) = (robot.base_qpos_adr, robot.base_dof_adr);
         {
@@ -384,8 +297,7 @@ impl Twin<'_> {
         let defaults: Vec<f64> = robot.joints.iter().map(|j| j.default).collect();
         let mut pending: VecDeque<(usize, Vec<f64>)> = VecDeque::new();
         let mut targets = defaults.clone();
-        let mut last_action = vec![0.0f32; n];
-        let mut obs = vec![0.0f32; inputs.len()];
+        let mut obs = vec![0.0f32; builder.len()];
         let mut out = Vec::new();
         let mut torques = vec![0.0f64; n];
         let mut body_forces = vec![[0.0f64; 3]; model.ffi().nbody as usize];
@@ -399,7 +311,6 @@ impl Twin<'_> {
                 (q / step).round() * step
             }
         };
-        let gait_period = self.task.observations.gait_period;
         let mut fell: Option<(f64, String)> = None;
         let mut physics_step = 0usize;
         let mut fall_logged = false;
@@ -441,29 +352,16 @@ impl Twin<'_> {
                 f.map(|x| x + cfg.acc_noise * gaussian(&mut rng))
             });
             prev_v_world = v_world;
-            let offsets = kin.feet_offsets(quat, &enc).to_vec();
-            let e = est.update(quat, acc, &offsets, sensed.as_deref());
-            let grav = projected_gravity(quat);
             let cmd = command_at(&schedule, t);
-            let phase = if gait_period > 0.0 {
-                (t / gait_period).fract() * std::f64::consts::TAU
-            } else {
-                0.0
+            let measured = Measurement {
+                quat,
+                gyro,
+                acc,
+                joint_pos: &enc,
+                joint_vel: &enc_vel,
+                foot_contacts: sensed.as_deref(),
             };
-            for (o, inp) in obs.iter_mut().zip(&inputs) {
-                let x = match *inp {
-                    Input::LinVel(a) => e.base_lin_vel[a] * s.lin_vel,
-                    Input::AngVel(a) => gyro[a] * s.ang_vel,
-                    Input::Gravity(a) => grav[a],
-                    Input::Command(a) => cmd[a] * if a == 2 { s.ang_vel } else { s.lin_vel },
-                    Input::DofPos(j) => (enc[j] - defaults[j]) * s.dof_pos,
-                    Input::DofVel(j) => enc_vel[j] * s.dof_vel,
-                    Input::Action(j) => last_action[j] as f64,
-                    Input::GaitSin => phase.sin(),
-                    Input::GaitCos => phase.cos(),
-                } as f32;
-                *o = x.clamp(-clip_obs, clip_obs);
-            }
+            builder.build(&measured, cmd, t, &mut obs);
             self.policy.run(&obs, 1, &mut out)?;
             let action: Vec<f32> = out.iter().map(|a| a.clamp(-clip_act, clip_act)).collect();
             let hw_vec = |x: &[f64]| hw.iter().map(|&i| x[i]).collect::<Vec<f64>>();
@@ -501,7 +399,7 @@ impl Twin<'_> {
                 .map(|(j, a)| j.default + robot.action_scale * *a as f64)
                 .collect();
             pending.push_back((physics_step + latency_steps, new_targets));
-            last_action = action;
+            builder.set_last_action(&action);
             // The motor drivers: PD at the physics rate on the true joint state, torque-speed limit.
             let mut finite = true;
             for _ in 0..decimation {
