@@ -1,4 +1,5 @@
 //! The `anybipe` command line.
+mod deploy;
 mod design;
 mod eval;
 mod export;
@@ -40,6 +41,11 @@ enum Command {
     /// robots' logs, re-measure every reward term there (the homomorphic estimator F), apply the
     /// safety criterion SA (red, yellow, green) and write Table 2 and the feedback for the LLM.
     Eval(anybipe_stages::EvalArgs),
+    /// Run a policy on a robot (`--robot sim`: the twin's world in-process) under the safety
+    /// supervisor: wait for state, damping, a bounded ramp to the default pose, the policy, and
+    /// damping on any fault (stale state, NaN action, soft joint limit, tilt, operator stop);
+    /// writes the state-tracker log that `anybipe eval --log` evaluates.
+    Deploy(deploy::DeployArgs),
     /// The closed loop (paper Algorithm 1): N iterations of K candidates from the LLM (or the
     /// offline designer), trained in parallel worker processes under the supervisor, the top share
     /// evaluated in the twin with SA, the best safe policy as the next reference; resumable.
@@ -108,6 +114,7 @@ fn main() -> Result<()> {
         Command::Reward(cmd) => reward::run(cmd),
         Command::Design(args) => design::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Deploy(args) => deploy::run(args),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),

@@ -145,7 +145,13 @@ fn mujoco_is_linked_only_where_something_steps_it() {
         assert!(real.contains_key(light), "{light} is a workspace crate");
         assert!(!linking.contains(light), "{light} links MuJoCo");
     }
-    for steps in ["anybipe-sim", "anybipe-eval", "anybipe-train", "anybipe"] {
+    for steps in [
+        "anybipe-sim",
+        "anybipe-eval",
+        "anybipe-deploy",
+        "anybipe-train",
+        "anybipe",
+    ] {
         assert!(linking.contains(steps), "{steps} must reach MuJoCo");
     }
     // Training code (gemm) stays out of evaluation and the loop.

@@ -107,6 +107,8 @@ pub enum EventKind {
     OperatorStop,
     /// The run ended as planned.
     End,
+    /// The deployment supervisor changed mode (the note says from, to and any fault's cause).
+    Mode,
 }
 
 /// An event.
@@ -362,7 +364,7 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
                 "required": ["t", "kind"],
                 "properties": {
                     "t": {"type": "number"},
-                    "kind": {"type": "string", "enum": ["start", "fall", "operator_stop", "end"]},
+                    "kind": {"type": "string", "enum": ["start", "fall", "operator_stop", "end", "mode"]},
                     "note": {"type": "string"}
                 }
             }),
@@ -462,6 +464,14 @@ impl TrackerWriter {
     /// Records the simulator's truth of a step.
     pub fn sim(&mut self, s: &SimTruth) -> Result<(), LogError> {
         self.put(3, s.t, &serde_json::to_vec(s).expect("truth serialises"))
+    }
+
+    /// Writes what is buffered to the file (a crash then loses only what came after).
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.writer.flush().map_err(|e| LogError::Mcap {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })
     }
 
     /// Finishes the file and moves it to its final name.

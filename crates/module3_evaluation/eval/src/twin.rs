@@ -167,6 +167,63 @@ pub fn command_at(schedule: &[Segment], t: f64) -> [f64; 3] {
     [0.0; 3]
 }
 
+/// Builds a scenario's world with the twin's differences applied: the robot, its MuJoCo model and
+/// the spawn point on the ground (x, y, ground height). The deployment runtime's `sim` robot
+/// stands in this same world.
+pub fn world(
+    task_cfg: &TaskConfig,
+    robot_cfg: &RobotConfig,
+    config: &TwinConfig,
+    scenario: &str,
+) -> Result<(RobotModel, Arc<MjModel>, [f64; 3]), EvalError> {
+    let mut task = task_cfg.clone();
+    task.env.sim_dt = config.sim_dt;
+    task.terrain.friction = config.friction;
+    let terrain_cfg = task.terrain.clone();
+    if scenario == "flat" {
+        task.terrain.kind = TerrainKind::Flat;
+    }
+    let terrain = Terrain::new(&task.terrain);
+    let origin = if scenario == "flat" {
+        [0.0, 0.0, 0.0]
+    } else {
+        let col = terrain
+            .column_types
+            .iter()
+            .position(|t| t.name() == scenario)
+            .ok_or_else(|| EvalError::Policy {
+                path: task_cfg.path.clone(),
+                message: format!("no terrain column of type `{scenario}`"),
+            })?;
+        terrain.origin(config.level.min(terrain_cfg.num_levels - 1), col)
+    };
+    let robot = RobotModel::build(&task, robot_cfg, &terrain)?;
+    let mut m = (*robot.model).clone();
+    m.opt_mut().solver = match config.solver {
+        Solver::Pgs => mjtSolver::mjSOL_PGS,
+        Solver::Cg => mjtSolver::mjSOL_CG,
+        Solver::Newton => mjtSolver::mjSOL_NEWTON,
+    } as i32;
+    for j in &robot.joints {
+        m.dof_armature_mut()[j.dof_adr] *= config.armature_scale;
+        m.dof_damping_mut()[j.dof_adr] *= config.damping_scale;
+        m.dof_frictionloss_mut()[j.dof_adr] *= config.frictionloss_scale;
+    }
+    for r in m.geom_solref_mut().iter_mut() {
+        r[0] = config.contact_timeconst;
+        r[1] = config.contact_dampratio;
+    }
+    for &g in robot
+        .robot_geoms
+        .iter()
+        .chain(std::iter::once(&robot.ground_geom))
+    {
+        m.geom_friction_mut()[g][0] = config.friction;
+    }
+    let ground = terrain.max_height_near(origin[0], origin[1], 0.3);
+    Ok((robot, Arc::new(m), [origin[0], origin[1], ground]))
+}
+
 impl Twin<'_> {
     /// Physics steps per policy step.
     pub fn decimation(&self) -> usize {
@@ -189,52 +246,7 @@ impl Twin<'_> {
 
     /// Builds the scenario's model with the twin's differences applied.
     fn world(&self, scenario: &str) -> Result<(RobotModel, Arc<MjModel>, [f64; 3]), EvalError> {
-        let mut task = self.task.clone();
-        task.env.sim_dt = self.config.sim_dt;
-        task.terrain.friction = self.config.friction;
-        let terrain_cfg = task.terrain.clone();
-        if scenario == "flat" {
-            task.terrain.kind = TerrainKind::Flat;
-        }
-        let terrain = Terrain::new(&task.terrain);
-        let origin = if scenario == "flat" {
-            [0.0, 0.0, 0.0]
-        } else {
-            let col = terrain
-                .column_types
-                .iter()
-                .position(|t| t.name() == scenario)
-                .ok_or_else(|| EvalError::Policy {
-                    path: self.task.path.clone(),
-                    message: format!("no terrain column of type `{scenario}`"),
-                })?;
-            terrain.origin(self.config.level.min(terrain_cfg.num_levels - 1), col)
-        };
-        let robot = RobotModel::build(&task, self.robot, &terrain)?;
-        let mut m = (*robot.model).clone();
-        m.opt_mut().solver = match self.config.solver {
-            Solver::Pgs => mjtSolver::mjSOL_PGS,
-            Solver::Cg => mjtSolver::mjSOL_CG,
-            Solver::Newton => mjtSolver::mjSOL_NEWTON,
-        } as i32;
-        for j in &robot.joints {
-            m.dof_armature_mut()[j.dof_adr] *= self.config.armature_scale;
-            m.dof_damping_mut()[j.dof_adr] *= self.config.damping_scale;
-            m.dof_frictionloss_mut()[j.dof_adr] *= self.config.frictionloss_scale;
-        }
-        for r in m.geom_solref_mut().iter_mut() {
-            r[0] = self.config.contact_timeconst;
-            r[1] = self.config.contact_dampratio;
-        }
-        for &g in robot
-            .robot_geoms
-            .iter()
-            .chain(std::iter::once(&robot.ground_geom))
-        {
-            m.geom_friction_mut()[g][0] = self.config.friction;
-        }
-        let ground = terrain.max_height_near(origin[0], origin[1], 0.3);
-        Ok((robot, Arc::new(m), [origin[0], origin[1], ground]))
+        world(self.task, self.robot, self.config, scenario)
     }
 
     /// Runs the policy through the schedule on one scenario and writes `<dir>/twin_<scenario>.mcap`.

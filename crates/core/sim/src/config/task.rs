@@ -61,6 +61,9 @@ pub struct TaskConfig {
     /// Settings of the closed loop, owned and checked by the orchestrator.
     #[serde(default, rename = "loop")]
     pub loop_: Option<toml::Table>,
+    /// The deployment runtime's safety supervisor (`anybipe-deploy`).
+    #[serde(default)]
+    pub deploy: Option<toml::Table>,
     /// Where this task file was read from.
     #[serde(skip)]
     pub path: PathBuf,

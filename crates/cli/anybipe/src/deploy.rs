@@ -1,0 +1,142 @@
+//! `anybipe deploy`: an exported policy on a robot under the safety supervisor, logged with the
+//! state tracker (`anybipe eval --log` reads the log).
+use anybipe_deploy::sim::{SimRobot, StartPose};
+use anybipe_deploy::{DeployConfig, DeployOptions, deploy};
+use anybipe_eval::TwinConfig;
+use anybipe_eval::config::Segment;
+use anybipe_policy::OnnxPolicy;
+use anybipe_sim::{RobotModel, TaskConfig, Terrain};
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::path::PathBuf;
+
+/// Arguments of `anybipe deploy`.
+#[derive(clap::Args)]
+pub struct DeployArgs {
+    /// The policy (ONNX, as `anybipe train` exports it; the one that passed SA).
+    policy: PathBuf,
+    /// Task file: observation layout, policy rate, [deploy] (the supervisor's thresholds) and
+    /// [twin] (the velocity estimator's setting, and the world of `--robot sim`).
+    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
+    task: PathBuf,
+    /// The robot: `sim` (the twin's world in-process, through the same runtime: a dry run).
+    #[arg(long, default_value = "sim")]
+    robot: String,
+    /// Velocity commands: a schedule file (TOML, `[[segment]] duration_s = 5.0, command = [vx,
+    /// vy, yaw_rate]`, from the policy's start); default: the task's twin schedule.
+    #[arg(long)]
+    commands: Option<PathBuf>,
+    /// Seconds to run in all (waiting, damping and the ramp included).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// The state-tracker log to write (MCAP).
+    #[arg(long, default_value = "runs/deploy/run.mcap")]
+    log: PathBuf,
+    /// A file whose appearance stops the robot (damping), like Ctrl-C.
+    #[arg(long)]
+    stop_file: Option<PathBuf>,
+    /// `--robot sim` only: start with every joint this far (rad) from its default pose, towards
+    /// the middle of its range, to watch the ramp.
+    #[arg(long, default_value_t = 0.0)]
+    sim_start_offset: f64,
+}
+
+/// A schedule file.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Schedule {
+    segment: Vec<Segment>,
+}
+
+/// Runs `anybipe deploy`.
+pub fn run(args: DeployArgs) -> Result<()> {
+    let path = crate::simulate::resolve(&args.task);
+    let (task, robot_cfg) = TaskConfig::load(&path)?;
+    let cfg = DeployConfig::from_task(&path, task.deploy.as_ref())?;
+    let twin = TwinConfig::from_task(&path, task.twin.as_ref())?;
+    let policy = OnnxPolicy::load(&args.policy)?;
+    let schedule = match &args.commands {
+        Some(file) => {
+            let text = std::fs::read_to_string(file)
+                .with_context(|| format!("reading --commands {}", file.display()))?;
+            let s: Schedule = toml::from_str(&text)
+                .with_context(|| format!("--commands {}: not a schedule", file.display()))?;
+            s.segment
+        }
+        None => {
+            let track = [1.0f64.min(task.commands.lin_vel_x[1]).max(0.0), 0.0, 0.0];
+            twin.schedule_or(track)
+        }
+    };
+    let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain))?;
+    let mut robot = match args.robot.as_str() {
+        "sim" => {
+            let start = if args.sim_start_offset != 0.0 {
+                StartPose::Joints(
+                    model
+                        .joints
+                        .iter()
+                        .map(|j| {
+                            let mid = 0.5 * (j.range[0] + j.range[1]);
+                            j.default + args.sim_start_offset.copysign(mid - j.default)
+                        })
+                        .collect(),
+                )
+            } else {
+                StartPose::Default
+            };
+            SimRobot::new(&task, &robot_cfg, &twin, &start)?
+        }
+        other => bail!(
+            "--robot {other}: this build drives `sim` only (the Unitree SDK2 backend is not built yet)"
+        ),
+    };
+    let opts = DeployOptions {
+        duration_s: args.duration,
+        schedule,
+        log: args.log.clone(),
+        stop_file: args.stop_file.clone(),
+        estimator_alpha: twin.estimator_alpha,
+    };
+    if let Some(parent) = args.log.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    anybipe_deploy::runtime::catch_interrupt();
+    println!(
+        "deploy {} on {} at {:.0} Hz for {:.1} s; log {}",
+        args.policy.display(),
+        anybipe_deploy::Robot::name(&robot),
+        1.0 / task.policy_dt(),
+        args.duration,
+        args.log.display()
+    );
+    let r = deploy(&task, &model, &policy, &mut robot, &cfg, &opts)?;
+    for tr in &r.transitions {
+        match &tr.fault {
+            Some(f) => println!(
+                "[{:7.3} s] {} -> {}: {f}",
+                tr.t,
+                tr.from.name(),
+                tr.to.name()
+            ),
+            None => println!("[{:7.3} s] {} -> {}", tr.t, tr.from.name(), tr.to.name()),
+        }
+    }
+    println!(
+        "{} steps at {:.1} ms: jitter median {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} deadline(s) missed; inference median {:.3} ms, max {:.3} ms; largest ramp step {:.4} rad",
+        r.steps,
+        r.period_s * 1e3,
+        r.jitter.median * 1e3,
+        r.jitter.p99 * 1e3,
+        r.jitter.max * 1e3,
+        r.missed_deadlines,
+        r.inference.median * 1e3,
+        r.inference.max * 1e3,
+        r.largest_ramp_step
+    );
+    match &r.fault {
+        Some(f) => println!("stopped by the supervisor: {f}; log {}", r.log.display()),
+        None => println!("ended as planned (damping); log {}", r.log.display()),
+    }
+    Ok(())
+}

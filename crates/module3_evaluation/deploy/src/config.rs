@@ -1,0 +1,89 @@
+//! `[deploy]` of the task file: the safety supervisor's thresholds. Every default is the safe
+//! side; a key the runtime does not know is an error naming it.
+use crate::error::DeployError;
+use serde::Deserialize;
+use std::path::Path;
+
+/// The supervisor's settings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeployConfig {
+    /// State older than this (s) is stale: damping (the watchdog). A few control periods.
+    pub watchdog_s: f64,
+    /// How long to wait for the first state before giving up (s); nothing is sent meanwhile.
+    pub wait_s: f64,
+    /// Damping before the ramp starts (s).
+    pub damping_s: f64,
+    /// Derivative gain of damping mode, as a share of each joint's kd (kp is 0).
+    pub damping_kd_scale: f64,
+    /// Duration of the ramp from the measured pose to the default pose (s).
+    pub ramp_s: f64,
+    /// The most a joint target may move in one control step during the ramp (rad).
+    pub ramp_max_step: f64,
+    /// Soft joint limits: this share of each joint's range (the robot file's), about its middle.
+    /// A measured joint past them is a fault.
+    pub soft_limit: f64,
+    /// Joint targets are clamped inside this share of each joint's range.
+    pub target_limit: f64,
+    /// Tilt (rad) past which the robot counts as falling (0: the task's `max_tilt`).
+    pub max_tilt: f64,
+    /// A command source silent for this long (s) is a fault.
+    pub command_timeout_s: f64,
+}
+
+impl Default for DeployConfig {
+    fn default() -> Self {
+        Self {
+            watchdog_s: 0.1,
+            wait_s: 5.0,
+            damping_s: 0.5,
+            damping_kd_scale: 1.0,
+            ramp_s: 3.0,
+            ramp_max_step: 0.01,
+            soft_limit: 1.0,
+            target_limit: 0.95,
+            max_tilt: 0.0,
+            command_timeout_s: 0.5,
+        }
+    }
+}
+
+impl DeployConfig {
+    /// Reads and checks `[deploy]` of the task file at `path` (absent: the defaults).
+    pub fn from_task(path: &Path, table: Option<&toml::Table>) -> Result<Self, DeployError> {
+        let bad = |message: String| DeployError::Config {
+            path: path.to_path_buf(),
+            message,
+        };
+        let cfg: Self = match table {
+            None => Self::default(),
+            Some(t) => toml::Value::Table(t.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| bad(e.message().to_string()))?,
+        };
+        let positive = [
+            ("watchdog_s", cfg.watchdog_s),
+            ("wait_s", cfg.wait_s),
+            ("ramp_s", cfg.ramp_s),
+            ("ramp_max_step", cfg.ramp_max_step),
+            ("command_timeout_s", cfg.command_timeout_s),
+        ];
+        if let Some((k, v)) = positive.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
+            return Err(bad(format!("`{k}` must be positive, got {v}")));
+        }
+        for (k, v) in [
+            ("soft_limit", cfg.soft_limit),
+            ("target_limit", cfg.target_limit),
+        ] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(bad(format!("`{k}` must be in (0, 1], got {v}")));
+            }
+        }
+        if !(cfg.damping_s >= 0.0 && cfg.damping_kd_scale >= 0.0 && cfg.max_tilt >= 0.0) {
+            return Err(bad(
+                "`damping_s`, `damping_kd_scale` and `max_tilt` must not be negative".into(),
+            ));
+        }
+        Ok(cfg)
+    }
+}
