@@ -10,6 +10,7 @@ pub mod robot;
 pub mod runtime;
 pub mod sim;
 pub mod supervisor;
+pub mod unitree;
 
 pub use config::DeployConfig;
 pub use error::DeployError;
