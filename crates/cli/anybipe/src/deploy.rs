@@ -19,9 +19,17 @@ pub struct DeployArgs {
     /// [twin] (the velocity estimator's setting, and the world of `--robot sim`).
     #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
     task: PathBuf,
-    /// The robot: `sim` (the twin's world in-process, through the same runtime: a dry run).
+    /// The robot: `sim` (the twin's world in-process, through the same runtime: a dry run) or
+    /// `unitree` (Unitree SDK2's DDS topics rt/lowstate and rt/lowcmd; the robot file's
+    /// [unitree] table maps joints to motors).
     #[arg(long, default_value = "sim")]
     robot: String,
+    /// `--robot unitree`: the network interface the robot is on (`lo` for a simulator here).
+    #[arg(long, default_value = "lo")]
+    interface: String,
+    /// `--robot unitree`: the DDS domain (the robot's is 0; Unitree's simulators use 1).
+    #[arg(long, default_value_t = 0)]
+    domain: u16,
     /// Velocity commands: a schedule file (TOML, `[[segment]] duration_s = 5.0, command = [vx,
     /// vy, yaw_rate]`, from the policy's start); default: the task's twin schedule.
     #[arg(long)]
@@ -69,7 +77,23 @@ pub fn run(args: DeployArgs) -> Result<()> {
         }
     };
     let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain))?;
-    let mut robot = match args.robot.as_str() {
+    let mut robot: Box<dyn anybipe_deploy::Robot> = match args.robot.as_str() {
+        "unitree" => {
+            let joints: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
+            let (ucfg, slots, modes) = anybipe_deploy::unitree::robot::UnitreeConfig::from_robot(
+                &robot_cfg.path,
+                robot_cfg.unitree.as_ref(),
+                &joints,
+            )?;
+            Box::new(anybipe_deploy::unitree::robot::UnitreeRobot::open(
+                &ucfg,
+                slots,
+                modes,
+                args.domain,
+                &args.interface,
+                twin.accelerometer,
+            )?)
+        }
         "sim" => {
             let start = if args.sim_start_offset != 0.0 {
                 StartPose::Joints(
@@ -85,11 +109,9 @@ pub fn run(args: DeployArgs) -> Result<()> {
             } else {
                 StartPose::Default
             };
-            SimRobot::new(&task, &robot_cfg, &twin, &start)?
+            Box::new(SimRobot::new(&task, &robot_cfg, &twin, &start)?)
         }
-        other => bail!(
-            "--robot {other}: this build drives `sim` only (the Unitree SDK2 backend is not built yet)"
-        ),
+        other => bail!("--robot {other}: give `sim` or `unitree`"),
     };
     let opts = DeployOptions {
         duration_s: args.duration,
@@ -105,12 +127,12 @@ pub fn run(args: DeployArgs) -> Result<()> {
     println!(
         "deploy {} on {} at {:.0} Hz for {:.1} s; log {}",
         args.policy.display(),
-        anybipe_deploy::Robot::name(&robot),
+        robot.name(),
         1.0 / task.policy_dt(),
         args.duration,
         args.log.display()
     );
-    let r = deploy(&task, &model, &policy, &mut robot, &cfg, &opts)?;
+    let r = deploy(&task, &model, &policy, robot.as_mut(), &cfg, &opts)?;
     for tr in &r.transitions {
         match &tr.fault {
             Some(f) => println!(

@@ -71,6 +71,10 @@ pub struct RobotConfig {
     #[serde(default)]
     pub locked_joints: Vec<String>,
     /// Where this robot file was read from (set by [`RobotConfig::load`]).
+    /// How a Unitree robot's motors carry these joints (`anybipe deploy --robot unitree`),
+    /// owned and checked by the deployment runtime (`anybipe-deploy`).
+    #[serde(default)]
+    pub unitree: Option<toml::Table>,
     #[serde(skip)]
     pub path: PathBuf,
 }

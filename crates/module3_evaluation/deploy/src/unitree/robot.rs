@@ -1,0 +1,263 @@
+//! `--robot unitree`: a Unitree robot over SDK2's DDS topics. Joints go to motors by the robot
+//! file's `[unitree]` table (every joint one motor slot; a missing, repeated or out-of-range slot
+//! is an error naming the joint). States with a wrong CRC are dropped and counted; every command
+//! carries the CRC the robot checks.
+use super::dds::Link;
+use super::msgs::{GO_LOW_CMD, GO_LOW_STATE, HG_LOW_CMD, HG_LOW_STATE, go, hg};
+use super::wire::{crc32, from_cdr, to_cdr};
+use crate::error::DeployError;
+use crate::robot::{MotorCommand, Robot, RobotState};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The message family a robot speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    /// `unitree_go`: H1-class, 20 motor slots.
+    Go,
+    /// `unitree_hg`: G1-class, 35 motor slots.
+    Hg,
+}
+
+impl Family {
+    /// Motor slots of the family's messages.
+    pub fn slots(self) -> usize {
+        match self {
+            Family::Go => go::MOTORS,
+            Family::Hg => hg::MOTORS,
+        }
+    }
+}
+
+/// `[unitree]` of the robot file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnitreeConfig {
+    pub family: Family,
+    /// Motor slot of every joint, by joint name.
+    pub motors: BTreeMap<String, usize>,
+    /// The per-motor mode byte (go: 0x01 servo, 0x0A for H1's strong motors; hg: 1 enables).
+    #[serde(default = "one")]
+    pub motor_mode: u8,
+    /// Joints whose motor takes another mode byte.
+    #[serde(default)]
+    pub motor_modes: BTreeMap<String, u8>,
+    /// hg only: 0 = pitch/roll ankle and waist control, 1 = the motors' A/B.
+    #[serde(default)]
+    pub mode_pr: u8,
+}
+
+fn one() -> u8 {
+    1
+}
+
+impl UnitreeConfig {
+    /// Reads `[unitree]` of the robot file at `path` (the joints in policy order).
+    pub fn from_robot(
+        path: &Path,
+        table: Option<&toml::Table>,
+        joints: &[String],
+    ) -> Result<(Self, Vec<usize>, Vec<u8>), DeployError> {
+        let bad = |message: String| DeployError::Config {
+            path: path.to_path_buf(),
+            message: format!("[unitree]: {message}"),
+        };
+        let t = table.ok_or_else(|| {
+            bad("missing: the robot file must map its joints to the robot's motors".into())
+        })?;
+        let cfg: Self = toml::Value::Table(t.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+        for name in cfg.motors.keys().chain(cfg.motor_modes.keys()) {
+            if !joints.contains(name) {
+                return Err(bad(format!(
+                    "`{name}` is not one of the robot's joints ({})",
+                    joints.join(", ")
+                )));
+            }
+        }
+        let mut slots = Vec::new();
+        let mut owner: BTreeMap<usize, &str> = BTreeMap::new();
+        for j in joints {
+            let Some(&s) = cfg.motors.get(j) else {
+                return Err(bad(format!("`motors` gives no motor for joint `{j}`")));
+            };
+            if s >= cfg.family.slots() {
+                return Err(bad(format!(
+                    "joint `{j}`: motor {s} is past the {} slots of {:?} messages",
+                    cfg.family.slots(),
+                    cfg.family
+                )));
+            }
+            if let Some(other) = owner.insert(s, j) {
+                return Err(bad(format!(
+                    "joints `{other}` and `{j}` both name motor {s}"
+                )));
+            }
+            slots.push(s);
+        }
+        let modes = joints
+            .iter()
+            .map(|j| cfg.motor_modes.get(j).copied().unwrap_or(cfg.motor_mode))
+            .collect();
+        Ok((cfg, slots, modes))
+    }
+}
+
+/// A Unitree robot on DDS.
+pub struct UnitreeRobot {
+    link: Link,
+    family: Family,
+    slots: Vec<usize>,
+    modes: Vec<u8>,
+    mode_pr: u8,
+    /// hg: the robot's variant, copied from its first state into every command.
+    mode_machine: u8,
+    /// Whether the IMU's accelerometer feeds the estimator (`[twin] accelerometer`).
+    use_acc: bool,
+    last: Option<RobotState>,
+    /// States dropped for a wrong CRC or a short payload.
+    pub rejected: u64,
+    interface: String,
+}
+
+impl UnitreeRobot {
+    /// Joins DDS domain `domain` on `interface`, for the joints and motors of `cfg`.
+    pub fn open(
+        cfg: &UnitreeConfig,
+        slots: Vec<usize>,
+        modes: Vec<u8>,
+        domain: u16,
+        interface: &str,
+        use_acc: bool,
+    ) -> Result<Self, DeployError> {
+        let (state, cmd) = match cfg.family {
+            Family::Go => (GO_LOW_STATE, GO_LOW_CMD),
+            Family::Hg => (HG_LOW_STATE, HG_LOW_CMD),
+        };
+        Ok(Self {
+            link: Link::open(domain, interface, state, cmd)?,
+            family: cfg.family,
+            slots,
+            modes,
+            mode_pr: cfg.mode_pr,
+            mode_machine: 0,
+            use_acc,
+            last: None,
+            rejected: 0,
+            interface: interface.to_string(),
+        })
+    }
+
+    fn decode(&mut self, payload: &[u8]) -> Option<RobotState> {
+        let f = |x: f32| f64::from(x);
+        let vec3 = |v: [f32; 3]| v.map(f);
+        match self.family {
+            Family::Go => {
+                let m: go::LowState = from_cdr(payload, "unitree_go LowState_").ok()?;
+                if crc32(&m) != m.crc {
+                    return None;
+                }
+                let ms = |i: usize| &m.motor_state[i];
+                Some(RobotState {
+                    sequence: u64::from(m.tick),
+                    quat: m.imu_state.quaternion.map(f),
+                    gyro: vec3(m.imu_state.gyroscope),
+                    acc: self.use_acc.then(|| vec3(m.imu_state.accelerometer)),
+                    joint_pos: self.slots.iter().map(|&s| f(ms(s).q)).collect(),
+                    joint_vel: self.slots.iter().map(|&s| f(ms(s).dq)).collect(),
+                    joint_torque: self.slots.iter().map(|&s| f(ms(s).tau_est)).collect(),
+                    foot_contacts: None,
+                })
+            }
+            Family::Hg => {
+                let m: hg::LowState = from_cdr(payload, "unitree_hg LowState_").ok()?;
+                if crc32(&m) != m.crc {
+                    return None;
+                }
+                self.mode_machine = m.mode_machine;
+                let ms = |i: usize| &m.motor_state[i];
+                Some(RobotState {
+                    sequence: u64::from(m.tick),
+                    quat: m.imu_state.quaternion.map(f),
+                    gyro: vec3(m.imu_state.gyroscope),
+                    acc: self.use_acc.then(|| vec3(m.imu_state.accelerometer)),
+                    joint_pos: self.slots.iter().map(|&s| f(ms(s).q)).collect(),
+                    joint_vel: self.slots.iter().map(|&s| f(ms(s).dq)).collect(),
+                    joint_torque: self.slots.iter().map(|&s| f(ms(s).tau_est)).collect(),
+                    foot_contacts: None,
+                })
+            }
+        }
+    }
+}
+
+impl Robot for UnitreeRobot {
+    fn name(&self) -> String {
+        format!("unitree ({:?}) on {}", self.family, self.interface)
+    }
+
+    fn latest(&mut self) -> Result<Option<RobotState>, DeployError> {
+        if let Some(p) = self.link.newest() {
+            match self.decode(&p) {
+                Some(s) => self.last = Some(s),
+                None => self.rejected += 1,
+            }
+        }
+        Ok(self.last.clone())
+    }
+
+    fn send(&mut self, cmd: &MotorCommand) -> Result<(), DeployError> {
+        let c = |x: f64| x as f32;
+        let payload = match self.family {
+            Family::Go => {
+                let mut m = go::LowCmd {
+                    head: [0xFE, 0xEF],
+                    level_flag: 0xFF,
+                    ..Default::default()
+                };
+                for (i, &s) in self.slots.iter().enumerate() {
+                    m.motor_cmd[s] = go::MotorCmd {
+                        mode: self.modes[i],
+                        q: c(cmd.q[i]),
+                        dq: c(cmd.dq[i]),
+                        tau: c(cmd.tau[i]),
+                        kp: c(cmd.kp[i]),
+                        kd: c(cmd.kd[i]),
+                        reserve: [0; 3],
+                    };
+                }
+                m.crc = crc32(&m);
+                to_cdr(&m)
+            }
+            Family::Hg => {
+                let mut m = hg::LowCmd {
+                    mode_pr: self.mode_pr,
+                    mode_machine: self.mode_machine,
+                    ..Default::default()
+                };
+                for (i, &s) in self.slots.iter().enumerate() {
+                    m.motor_cmd[s] = hg::MotorCmd {
+                        mode: self.modes[i],
+                        q: c(cmd.q[i]),
+                        dq: c(cmd.dq[i]),
+                        tau: c(cmd.tau[i]),
+                        kp: c(cmd.kp[i]),
+                        kd: c(cmd.kd[i]),
+                        reserve: 0,
+                    };
+                }
+                m.crc = crc32(&m);
+                to_cdr(&m)
+            }
+        };
+        self.link
+            .send(payload)
+            .map_err(|message| DeployError::Robot {
+                robot: self.name(),
+                message,
+            })
+    }
+}

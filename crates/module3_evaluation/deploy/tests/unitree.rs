@@ -1,0 +1,350 @@
+//! `--robot unitree` against a stand-in robot on Unitree's own Python SDK (CycloneDDS) and
+//! MuJoCo (`scripts/unitree_standin.py`), over DDS on loopback: both message families, the CRC
+//! the robot checks, a robot that goes silent, a NaN policy, a soft limit and the ramp. Each
+//! test has its own DDS domain. The stand-in's Python is set up by
+//! `scripts/setup-unitree-standin.sh`; a test fails, never skips, when it cannot start.
+use anybipe_deploy::unitree::dds::Link;
+use anybipe_deploy::unitree::msgs::{GO_LOW_CMD, GO_LOW_STATE, go};
+use anybipe_deploy::unitree::robot::{UnitreeConfig, UnitreeRobot};
+use anybipe_deploy::unitree::wire::{crc32, to_cdr};
+use anybipe_deploy::{DeployConfig, DeployOptions, DeployReport, Fault, Mode, deploy};
+use anybipe_eval::TwinConfig;
+use anybipe_eval::evaluation::Assessor;
+use anybipe_eval::tracker::{EventKind, Log};
+use anybipe_policy::{OnnxPolicy, export_linear};
+use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::sync::Once;
+use std::time::Duration;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
+}
+
+fn setup_python() {
+    static SETUP: Once = Once::new();
+    SETUP.call_once(|| {
+        let out = Command::new(root().join("scripts/setup-unitree-standin.sh"))
+            .output()
+            .expect("scripts/setup-unitree-standin.sh runs");
+        assert!(
+            out.status.success(),
+            "the stand-in robot's Python could not be set up: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+}
+
+/// A running stand-in robot.
+struct StandIn {
+    child: Child,
+    status: PathBuf,
+}
+
+impl StandIn {
+    fn start(robot: &str, domain: u16, seconds: f64, extra: &[&str], dir: &Path) -> Self {
+        setup_python();
+        let status = dir.join("standin.json");
+        let log = std::fs::File::create(dir.join("standin.log")).unwrap();
+        let child = Command::new(root().join(".venv-unitree/bin/python"))
+            .arg(root().join("scripts/unitree_standin.py"))
+            .args(["--robot", &root().join(robot).display().to_string()])
+            .args(["--domain", &domain.to_string(), "--interface", "lo"])
+            .args(["--duration", &seconds.to_string()])
+            .args(["--status", &status.display().to_string()])
+            .args(extra)
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("the stand-in starts");
+        Self { child, status }
+    }
+
+    /// Ends it (SIGTERM: it writes its status) and returns what it saw.
+    fn stop(mut self) -> serde_json::Value {
+        // SAFETY: a signal to our own child, which has not been waited for yet.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let st = self.child.wait().unwrap();
+        assert!(st.success(), "the stand-in failed: {st}");
+        serde_json::from_str(&std::fs::read_to_string(&self.status).unwrap()).unwrap()
+    }
+}
+
+impl Drop for StandIn {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+struct Setup {
+    task: TaskConfig,
+    robot_cfg: RobotConfig,
+    model: RobotModel,
+    twin: TwinConfig,
+}
+
+fn setup(task: &str) -> Setup {
+    let (task, robot_cfg) = TaskConfig::load(&root().join(task)).unwrap();
+    let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain)).unwrap();
+    let twin = TwinConfig::from_task(&task.path, task.twin.as_ref()).unwrap();
+    Setup {
+        task,
+        robot_cfg,
+        model,
+        twin,
+    }
+}
+
+fn out(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("anybipe-unitree-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A policy `actions = obs W + b` of the task's layout (zero: hold the default pose).
+fn linear(s: &Setup, dir: &Path, bias: f32) -> OnnxPolicy {
+    let layout = anybipe_sim::ObsLayout::new(&s.task, &s.model);
+    let (n, m) = (layout.policy.len(), s.model.joints.len());
+    let path = dir.join("linear.onnx");
+    export_linear(&path, &layout.policy, n, &vec![0.0; n * m], &vec![bias; m]).unwrap();
+    OnnxPolicy::load(&path).unwrap()
+}
+
+fn quick() -> DeployConfig {
+    DeployConfig {
+        damping_s: 0.2,
+        ramp_s: 0.6,
+        // The stand-in's first state can take a few seconds of DDS discovery.
+        wait_s: 15.0,
+        ..DeployConfig::default()
+    }
+}
+
+fn robot(s: &Setup, domain: u16) -> UnitreeRobot {
+    let joints: Vec<String> = s.model.joints.iter().map(|j| j.name.clone()).collect();
+    let (cfg, slots, modes) =
+        UnitreeConfig::from_robot(&s.robot_cfg.path, s.robot_cfg.unitree.as_ref(), &joints)
+            .unwrap();
+    UnitreeRobot::open(&cfg, slots, modes, domain, "lo", false).unwrap()
+}
+
+fn run(
+    s: &Setup,
+    policy: &OnnxPolicy,
+    robot: &mut UnitreeRobot,
+    cfg: &DeployConfig,
+    seconds: f64,
+    dir: &Path,
+) -> DeployReport {
+    let opts = DeployOptions {
+        duration_s: seconds,
+        schedule: s.twin.schedule_or([0.0, 0.0, 0.0]),
+        log: dir.join("run.mcap"),
+        stop_file: None,
+        estimator_alpha: s.twin.estimator_alpha,
+    };
+    deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
+}
+
+#[test]
+fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
+    let s = setup("tasks/h1_flat.toml");
+    let dir = out("go");
+    let standin = StandIn::start("robots/h1/robot.toml", 41, 30.0, &[], &dir);
+    let mut r = robot(&s, 41);
+    let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 4.0, &dir);
+    drop(r);
+    assert_eq!(
+        rep.transitions.iter().map(|t| t.to).collect::<Vec<_>>(),
+        [Mode::Damping, Mode::Ramp, Mode::Policy, Mode::Stopped],
+        "{:?}",
+        rep.fault
+    );
+    assert!(rep.fault.is_none());
+    let seen = standin.stop();
+    // Every command passed the robot's CRC check, with the robot file's mode bytes; the last
+    // ones were damping.
+    assert_eq!(seen["rejected"], 0, "{seen}");
+    assert!(seen["accepted"].as_u64().unwrap() > 100, "{seen}");
+    assert_eq!(
+        seen["modes"],
+        serde_json::json!([10, 10, 10, 10, 1, 10, 10, 10, 10, 1])
+    );
+    assert!(seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0));
+    assert!(seen["max_kp"].as_f64().unwrap() >= 150.0);
+    // The log is the state tracker's and F and SA read it.
+    let log = Log::read(&rep.log).unwrap();
+    assert_eq!(log.events.last().map(|e| e.kind), Some(EventKind::End));
+    let reward = anybipe_rewards::reference::for_robot("h1").unwrap();
+    let reads = anybipe_candidates::reads::fields_read(
+        anybipe_rewards::reference::source_for_robot("h1").unwrap(),
+    )
+    .unwrap();
+    let a = Assessor::new(&s.task, &s.robot_cfg).unwrap();
+    let w = a.world(&rep.log, None, &reward, &reads).unwrap();
+    assert!(w.estimate.steps > 150, "{}", w.estimate.steps);
+}
+
+#[test]
+fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
+    let s = setup("tasks/humanoid12_flat.toml");
+    let dir = out("hg");
+    let standin = StandIn::start("robots/humanoid12/robot.toml", 42, 30.0, &[], &dir);
+    let mut r = robot(&s, 42);
+    let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 3.0, &dir);
+    drop(r);
+    assert!(rep.fault.is_none(), "{:?}", rep.fault);
+    let seen = standin.stop();
+    assert_eq!(seen["rejected"], 0, "{seen}");
+    assert!(seen["accepted"].as_u64().unwrap() > 50, "{seen}");
+    // The stand-in's LowState says mode_machine 5; every command must carry it back.
+    assert_eq!(seen["mode_machine"], 5, "{seen}");
+    assert!(seen["modes"].as_array().unwrap().iter().all(|m| m == 1));
+}
+
+#[test]
+fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
+    let dir = out("crc");
+    let standin = StandIn::start("robots/h1/robot.toml", 43, 30.0, &[], &dir);
+    let mut link = Link::open(43, "lo", GO_LOW_STATE, GO_LOW_CMD).unwrap();
+    // Wait for the robot's state (discovery), then send commands whose CRC is off by one.
+    for _ in 0..1500 {
+        if link.newest().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut m = go::LowCmd {
+        head: [0xFE, 0xEF],
+        level_flag: 0xFF,
+        ..Default::default()
+    };
+    m.crc = crc32(&m).wrapping_add(1);
+    for _ in 0..100 {
+        link.send(to_cdr(&m)).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let seen = standin.stop();
+    assert!(seen["rejected"].as_u64().unwrap() > 50, "{seen}");
+    assert_eq!(seen["accepted"], 0, "{seen}");
+}
+
+#[test]
+fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
+    let s = setup("tasks/h1_flat.toml");
+    let dir = out("silent");
+    // Silent from 6 s on: after discovery, the damping and the ramp.
+    let standin = StandIn::start(
+        "robots/h1/robot.toml",
+        44,
+        30.0,
+        &["--silent-after", "6"],
+        &dir,
+    );
+    let mut r = robot(&s, 44);
+    let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 20.0, &dir);
+    drop(r);
+    match &rep.fault {
+        Some(Fault::StaleState { age_s, limit_s }) => {
+            assert!(*age_s > *limit_s && *age_s <= limit_s + rep.period_s + 1e-9);
+        }
+        other => panic!("expected a stale-state stop, got {other:?}"),
+    }
+    let seen = standin.stop();
+    assert!(
+        seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0),
+        "{seen}"
+    );
+}
+
+#[test]
+fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
+    let s = setup("tasks/h1_flat.toml");
+    // Far from the default pose: the ramp's steps stay within ramp_max_step.
+    let dir = out("far");
+    let standin = StandIn::start(
+        "robots/h1/robot.toml",
+        45,
+        30.0,
+        &["--start-offset", "0.4"],
+        &dir,
+    );
+    let cfg = DeployConfig {
+        ramp_s: 0.2,
+        ramp_max_step: 0.01,
+        ..quick()
+    };
+    let mut r = robot(&s, 45);
+    let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &cfg, 3.0, &dir);
+    drop(r);
+    drop(standin);
+    assert!(
+        rep.largest_ramp_step <= 0.01 + 1e-12 && rep.largest_ramp_step > 0.009,
+        "{}",
+        rep.largest_ramp_step
+    );
+    // A policy that drives every joint to the top of its range past soft limits at half of it.
+    let dir = out("limit");
+    let standin = StandIn::start("robots/h1/robot.toml", 46, 30.0, &[], &dir);
+    let cfg = DeployConfig {
+        soft_limit: 0.5,
+        ..quick()
+    };
+    let mut r = robot(&s, 46);
+    let rep = run(&s, &linear(&s, &dir, 5.0), &mut r, &cfg, 6.0, &dir);
+    drop(r);
+    drop(standin);
+    assert!(
+        matches!(&rep.fault, Some(Fault::SoftLimit { .. })),
+        "{:?}",
+        rep.fault
+    );
+    // A policy whose output is NaN: its normaliser divides by the smallest f32, so gravity's z
+    // and the command's forward part become -inf and +inf and their sum NaN.
+    let dir = out("nan");
+    let standin = StandIn::start("robots/h1/robot.toml", 47, 30.0, &[], &dir);
+    let layout = anybipe_sim::ObsLayout::new(&s.task, &s.model);
+    let (n_in, n) = (layout.policy.len(), s.model.joints.len());
+    let mut params = vec![1.0f32; n_in * n];
+    params.extend(vec![0.0f32; n]);
+    let path = dir.join("nan.onnx");
+    anybipe_policy::export_actor(
+        &path,
+        &anybipe_policy::ActorExport {
+            sizes: &[n_in, n],
+            activation: anybipe_policy::OnnxActivation::Elu,
+            params: &params,
+            obs_mean: &vec![0.0; n_in],
+            obs_std: &vec![f32::from_bits(1); n_in],
+            eps: 0.0,
+            obs_clip: None,
+            input_names_doc: &layout.policy,
+        },
+    )
+    .unwrap();
+    let mut r = robot(&s, 47);
+    let opts_schedule = DeployOptions {
+        duration_s: 4.0,
+        schedule: s.twin.schedule_or([1.0, 0.0, 0.0]),
+        log: dir.join("run.mcap"),
+        stop_file: None,
+        estimator_alpha: s.twin.estimator_alpha,
+    };
+    let policy = OnnxPolicy::load(&path).unwrap();
+    let rep = deploy(&s.task, &s.model, &policy, &mut r, &quick(), &opts_schedule).unwrap();
+    drop(r);
+    let seen = standin.stop();
+    assert!(
+        matches!(&rep.fault, Some(Fault::NonFiniteAction { .. })),
+        "{:?}",
+        rep.fault
+    );
+    assert!(
+        seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0),
+        "{seen}"
+    );
+}
