@@ -2,6 +2,8 @@
 //! real policies, in real time: the fixture policy walks and its log evaluates; a robot that goes
 //! silent, a NaN policy, a joint past its soft limit and a start far from the default pose each
 //! get the supervisor's answer.
+mod common;
+
 use anybipe_deploy::sim::{SimRobot, StartPose};
 use anybipe_deploy::{DeployConfig, DeployOptions, DeployReport, Fault, Mode, deploy};
 use anybipe_eval::TwinConfig;
@@ -165,28 +167,7 @@ fn a_robot_that_goes_silent_is_damped_within_the_watchdog() {
 fn a_policy_that_outputs_nan_means_damping() {
     let s = setup();
     let dir = out("nan");
-    // A normaliser that divides by the smallest f32: gravity's z and the forward command
-    // become -inf and +inf, and their sum NaN (the exporter refuses NaN parameters).
-    let layout = anybipe_sim::ObsLayout::new(&s.task, &s.model);
-    let (n_in, n) = (layout.policy.len(), s.model.joints.len());
-    let mut params = vec![1.0f32; n_in * n];
-    params.extend(vec![0.0f32; n]);
-    let path = dir.join("nan.onnx");
-    anybipe_policy::export_actor(
-        &path,
-        &anybipe_policy::ActorExport {
-            sizes: &[n_in, n],
-            activation: anybipe_policy::OnnxActivation::Elu,
-            params: &params,
-            obs_mean: &vec![0.0; n_in],
-            obs_std: &vec![f32::from_bits(1); n_in],
-            eps: 0.0,
-            obs_clip: None,
-            input_names_doc: &layout.policy,
-        },
-    )
-    .unwrap();
-    let policy = OnnxPolicy::load(&path).unwrap();
+    let policy = common::nan_policy(&s.task, &s.model, &dir);
     let mut robot = SimRobot::new(&s.task, &s.robot_cfg, &s.twin, &StartPose::Default).unwrap();
     let r = run(&s, &policy, &mut robot, &quick(), 3.0, &dir);
     assert!(

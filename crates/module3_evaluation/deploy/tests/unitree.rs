@@ -3,6 +3,8 @@
 //! the robot checks, a robot that goes silent, a NaN policy, a soft limit and the ramp. Each
 //! test has its own DDS domain. The stand-in's Python is set up by
 //! `scripts/setup-unitree-standin.sh`; a test fails, never skips, when it cannot start.
+mod common;
+
 use anybipe_deploy::unitree::dds::Link;
 use anybipe_deploy::unitree::msgs::{GO_LOW_CMD, GO_LOW_STATE, go};
 use anybipe_deploy::unitree::robot::{UnitreeConfig, UnitreeRobot};
@@ -307,25 +309,6 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
     // and the command's forward part become -inf and +inf and their sum NaN.
     let dir = out("nan");
     let standin = StandIn::start("robots/h1/robot.toml", 47, 30.0, &[], &dir);
-    let layout = anybipe_sim::ObsLayout::new(&s.task, &s.model);
-    let (n_in, n) = (layout.policy.len(), s.model.joints.len());
-    let mut params = vec![1.0f32; n_in * n];
-    params.extend(vec![0.0f32; n]);
-    let path = dir.join("nan.onnx");
-    anybipe_policy::export_actor(
-        &path,
-        &anybipe_policy::ActorExport {
-            sizes: &[n_in, n],
-            activation: anybipe_policy::OnnxActivation::Elu,
-            params: &params,
-            obs_mean: &vec![0.0; n_in],
-            obs_std: &vec![f32::from_bits(1); n_in],
-            eps: 0.0,
-            obs_clip: None,
-            input_names_doc: &layout.policy,
-        },
-    )
-    .unwrap();
     let mut r = robot(&s, 47);
     let opts_schedule = DeployOptions {
         duration_s: 4.0,
@@ -334,7 +317,7 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
         stop_file: None,
         estimator_alpha: s.twin.estimator_alpha,
     };
-    let policy = OnnxPolicy::load(&path).unwrap();
+    let policy = common::nan_policy(&s.task, &s.model, &dir);
     let rep = deploy(&s.task, &s.model, &policy, &mut r, &quick(), &opts_schedule).unwrap();
     drop(r);
     let seen = standin.stop();

@@ -151,26 +151,41 @@ impl UnitreeRobot {
         })
     }
 
-    fn decode(&mut self, payload: &[u8]) -> Option<RobotState> {
+    /// The state of one message: its tick, the IMU's quaternion, gyroscope and accelerometer,
+    /// and (q, dq, tau_est) of motor slot `s`.
+    fn state(
+        &self,
+        tick: u32,
+        imu: ([f32; 4], [f32; 3], [f32; 3]),
+        motor: impl Fn(usize) -> (f32, f32, f32),
+    ) -> RobotState {
         let f = |x: f32| f64::from(x);
-        let vec3 = |v: [f32; 3]| v.map(f);
+        let per = |k: fn((f32, f32, f32)) -> f32| -> Vec<f64> {
+            self.slots.iter().map(|&s| f(k(motor(s)))).collect()
+        };
+        RobotState {
+            sequence: u64::from(tick),
+            quat: imu.0.map(f),
+            gyro: imu.1.map(f),
+            acc: self.use_acc.then(|| imu.2.map(f)),
+            joint_pos: per(|m| m.0),
+            joint_vel: per(|m| m.1),
+            joint_torque: per(|m| m.2),
+            foot_contacts: None,
+        }
+    }
+
+    fn decode(&mut self, payload: &[u8]) -> Option<RobotState> {
         match self.family {
             Family::Go => {
                 let m: go::LowState = from_cdr(payload, "unitree_go LowState_").ok()?;
                 if crc32(&m) != m.crc {
                     return None;
                 }
-                let ms = |i: usize| &m.motor_state[i];
-                Some(RobotState {
-                    sequence: u64::from(m.tick),
-                    quat: m.imu_state.quaternion.map(f),
-                    gyro: vec3(m.imu_state.gyroscope),
-                    acc: self.use_acc.then(|| vec3(m.imu_state.accelerometer)),
-                    joint_pos: self.slots.iter().map(|&s| f(ms(s).q)).collect(),
-                    joint_vel: self.slots.iter().map(|&s| f(ms(s).dq)).collect(),
-                    joint_torque: self.slots.iter().map(|&s| f(ms(s).tau_est)).collect(),
-                    foot_contacts: None,
-                })
+                let i = &m.imu_state;
+                let imu = (i.quaternion, i.gyroscope, i.accelerometer);
+                let ms = &m.motor_state;
+                Some(self.state(m.tick, imu, |s| (ms[s].q, ms[s].dq, ms[s].tau_est)))
             }
             Family::Hg => {
                 let m: hg::LowState = from_cdr(payload, "unitree_hg LowState_").ok()?;
@@ -178,17 +193,10 @@ impl UnitreeRobot {
                     return None;
                 }
                 self.mode_machine = m.mode_machine;
-                let ms = |i: usize| &m.motor_state[i];
-                Some(RobotState {
-                    sequence: u64::from(m.tick),
-                    quat: m.imu_state.quaternion.map(f),
-                    gyro: vec3(m.imu_state.gyroscope),
-                    acc: self.use_acc.then(|| vec3(m.imu_state.accelerometer)),
-                    joint_pos: self.slots.iter().map(|&s| f(ms(s).q)).collect(),
-                    joint_vel: self.slots.iter().map(|&s| f(ms(s).dq)).collect(),
-                    joint_torque: self.slots.iter().map(|&s| f(ms(s).tau_est)).collect(),
-                    foot_contacts: None,
-                })
+                let i = &m.imu_state;
+                let imu = (i.quaternion, i.gyroscope, i.accelerometer);
+                let ms = &m.motor_state;
+                Some(self.state(m.tick, imu, |s| (ms[s].q, ms[s].dq, ms[s].tau_est)))
             }
         }
     }
