@@ -27,8 +27,6 @@ pub struct DeployConfig {
     pub target_limit: f64,
     /// Tilt (rad) past which the robot counts as falling (0: the task's `max_tilt`).
     pub max_tilt: f64,
-    /// A command source silent for this long (s) is a fault.
-    pub command_timeout_s: f64,
 }
 
 impl Default for DeployConfig {
@@ -43,7 +41,6 @@ impl Default for DeployConfig {
             soft_limit: 1.0,
             target_limit: 0.95,
             max_tilt: 0.0,
-            command_timeout_s: 0.5,
         }
     }
 }
@@ -66,7 +63,6 @@ impl DeployConfig {
             ("wait_s", cfg.wait_s),
             ("ramp_s", cfg.ramp_s),
             ("ramp_max_step", cfg.ramp_max_step),
-            ("command_timeout_s", cfg.command_timeout_s),
         ];
         if let Some((k, v)) = positive.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
             return Err(bad(format!("`{k}` must be positive, got {v}")));

@@ -2,7 +2,7 @@
 //! state -> damping -> a ramp from the measured pose to the default pose (every target step
 //! bounded) -> the policy -> back to damping on any fault, for good. Any doubt means damping:
 //! state older than the watchdog, a NaN action, a joint past its soft limit, a tilt past the
-//! limit, a silent command source, an operator's stop. Every transition is recorded with its
+//! limit, an operator's stop. (The command sources built so far, schedules, never go silent.) Every transition is recorded with its
 //! time and, for a fault, why and by how much.
 use crate::config::DeployConfig;
 use crate::robot::{MotorCommand, RobotState};
@@ -51,8 +51,6 @@ pub enum Fault {
     },
     /// The base tilted past the limit (rad).
     Tilt { tilt: f64, limit: f64 },
-    /// The command source said nothing for this long (s).
-    CommandSilent { silent_s: f64, limit_s: f64 },
     /// An operator stopped the robot (Ctrl-C, the stop file).
     OperatorStop { how: String },
 }
@@ -78,10 +76,6 @@ impl std::fmt::Display for Fault {
                 f,
                 "the base tilted {tilt:.2} rad, past the limit {limit:.2} rad by {:.2}",
                 tilt - limit
-            ),
-            Fault::CommandSilent { silent_s, limit_s } => write!(
-                f,
-                "the command source was silent for {silent_s:.2} s (limit {limit_s:.2} s)"
             ),
             Fault::OperatorStop { how } => write!(f, "operator stop ({how})"),
         }
