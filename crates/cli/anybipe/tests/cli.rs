@@ -1015,3 +1015,36 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
         assert!(dom.contains(stage), "{stage} missing from the costs");
     }
 }
+
+#[test]
+fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
+    let out = tmp("cli_deploy");
+    let log = format!("{out}/run.mcap");
+    let o = anybipe(&[
+        "deploy",
+        WALK,
+        "--robot",
+        "sim",
+        "--duration",
+        "5",
+        "--log",
+        log.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("wait_state -> damping")
+            && t.contains("ramp -> policy")
+            && t.contains("ended as planned (damping)")
+            && t.contains("jitter median"),
+        "{t}"
+    );
+    let ev = format!("{out}/eval");
+    let o = anybipe(&["eval", "--log", log.as_str(), "--out", ev.as_str()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("deploy:sim") && t.contains("verdict: "), "{t}");
+    // A robot this build cannot drive is named.
+    let o = anybipe(&["deploy", WALK, "--robot", "spot", "--log", log.as_str()]);
+    assert!(!o.status.success() && text(&o).contains("--robot spot"));
+}

@@ -269,3 +269,48 @@ impl Robot for UnitreeRobot {
             })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(t: &str) -> Result<(UnitreeConfig, Vec<usize>, Vec<u8>), DeployError> {
+        let table: toml::Table = toml::from_str(t).unwrap();
+        let joints = ["a".to_string(), "b".to_string()];
+        UnitreeConfig::from_robot(Path::new("robot.toml"), Some(&table), &joints)
+    }
+
+    fn error(t: &str) -> String {
+        read(t).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_motor_table_names_the_joint_at_fault() {
+        let (cfg, slots, modes) =
+            read("family = \"go\"\nmotors = { a = 3, b = 7 }\nmotor_modes = { b = 10 }").unwrap();
+        assert_eq!(
+            (cfg.family, slots, modes),
+            (Family::Go, vec![3, 7], vec![1, 10])
+        );
+        assert!(error("family = \"go\"\nmotors = { a = 3 }").contains("no motor for joint `b`"));
+        let e = error("family = \"go\"\nmotors = { a = 3, b = 3 }");
+        assert!(e.contains("`a` and `b` both name motor 3"), "{e}");
+        let e = error("family = \"go\"\nmotors = { a = 3, b = 20 }");
+        assert!(
+            e.contains("joint `b`: motor 20 is past the 20 slots"),
+            "{e}"
+        );
+        assert!(
+            read("family = \"hg\"\nmotors = { a = 3, b = 20 }").is_ok(),
+            "hg has 35"
+        );
+        let e = error("family = \"go\"\nmotors = { a = 1, b = 2, c = 3 }");
+        assert!(e.contains("`c` is not one of the robot's joints"), "{e}");
+        let e = error("family = \"spot\"\nmotors = { a = 1, b = 2 }");
+        assert!(e.contains("robot.toml") && e.contains("[unitree]"), "{e}");
+        let e = UnitreeConfig::from_robot(Path::new("robot.toml"), None, &["a".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("[unitree]: missing"), "{e}");
+    }
+}
