@@ -127,17 +127,26 @@ pub fn deploy(
     let mut largest_ramp_step: f64 = 0.0;
     let mut prev_ramp: Option<Vec<f64>> = None;
     let mut steps = 0usize;
-    let mut t_last;
+    let mut t_last = 0.0f64;
     let origin = Instant::now();
     let mut next = origin;
-    loop {
+    // Any error inside the loop ends it, but only after the robot was sent damping below.
+    macro_rules! attempt {
+        ($e:expr) => {
+            match $e {
+                Ok(v) => v,
+                Err(e) => break Err(DeployError::from(e)),
+            }
+        };
+    }
+    let ended: Result<(), DeployError> = loop {
         // The step's planned time: the supervisor, the policy's clock and the log all count in
         // control periods (a late step is counted as a missed deadline, not lived as a jump).
         let t = steps as f64 * dt;
         if t >= opts.duration_s {
             sup.finish(t);
         }
-        if let Some(s) = robot.latest()? {
+        if let Some(s) = attempt!(robot.latest()) {
             state = s;
         }
         if opts.stop_file.as_deref().is_some_and(Path::exists) {
@@ -174,25 +183,33 @@ pub fn deploy(
             };
             builder.build(&m, cmd, tp, &mut obs);
             let t0 = Instant::now();
-            policy.run(&obs, 1, &mut out)?;
+            if let Err(e) = policy.run(&obs, 1, &mut out) {
+                sup.stop(
+                    t,
+                    Fault::PolicyFailed {
+                        message: e.to_string(),
+                    },
+                );
+                out.clear();
+            }
             inference.push(t0.elapsed().as_secs_f64());
             // NaN passes the clamp as NaN: the supervisor sees it.
             action = out.iter().map(|a| a.clamp(-clip_act, clip_act)).collect();
             builder.set_last_action(&action);
-            Some(
+            (!out.is_empty()).then(|| {
                 joints
                     .default
                     .iter()
                     .zip(&action)
                     .map(|(d, a)| d + scale * f64::from(*a))
-                    .collect::<Vec<f64>>(),
-            )
+                    .collect::<Vec<f64>>()
+            })
         } else {
             None
         };
         let cmd = sup.command(t, &state, targets.as_deref());
         if let Some(c) = &cmd {
-            robot.send(c)?;
+            attempt!(robot.send(c));
             if sup.mode() == Mode::Ramp {
                 if let Some(p) = &prev_ramp {
                     for (a, b) in c.q.iter().zip(p) {
@@ -207,7 +224,7 @@ pub fn deploy(
             }
         }
         let policy_cmd = policy_since.map_or([0.0; 3], |p| command_at(&opts.schedule, t - p));
-        log.step(&StepRecord {
+        attempt!(log.step(&StepRecord {
             t,
             imu: Imu {
                 quat: state.quat,
@@ -221,19 +238,20 @@ pub fn deploy(
             action: action.iter().map(|a| f64::from(*a)).collect(),
             foot_contacts: state.foot_contacts.clone(),
             foot_forces: None,
-        })?;
-        for tr in &sup.transitions()[logged..] {
-            log.event(&event_of(tr))?;
-        }
+        }));
+        let events = sup.transitions()[logged..]
+            .iter()
+            .try_for_each(|tr| log.event(&event_of(tr)));
+        attempt!(events);
         logged = sup.transitions().len();
         if t - last_flush >= 1.0 {
-            log.flush()?;
+            attempt!(log.flush());
             last_flush = t;
         }
         steps += 1;
         t_last = t;
         if sup.mode() == Mode::Stopped {
-            break;
+            break Ok(());
         }
         next += period;
         let now = Instant::now();
@@ -246,14 +264,18 @@ pub fn deploy(
             std::thread::sleep(next - now);
             jitter.push(Instant::now().saturating_duration_since(next).as_secs_f64());
         }
+    };
+    // Damping for good: send it a few more periods so the robot holds it (after an error too).
+    if ended.is_err() {
+        sup.finish(t_last + dt);
     }
-    // Damping for good: send it a few more periods so the robot holds it.
     for _ in 0..3 {
         if let Some(c) = sup.command(t_last + dt, &state, None) {
-            robot.send(&c)?;
+            let _ = robot.send(&c);
         }
         std::thread::sleep(period);
     }
+    ended?;
     // The log's end: one period after its last step (what F and SA take as its planned length).
     let t_end = t_last + dt;
     let end = match sup.fault() {

@@ -51,6 +51,8 @@ pub enum Fault {
     },
     /// The base tilted past the limit (rad).
     Tilt { tilt: f64, limit: f64 },
+    /// The policy could not be run (inference failed).
+    PolicyFailed { message: String },
     /// An operator stopped the robot (Ctrl-C, the stop file).
     OperatorStop { how: String },
 }
@@ -77,6 +79,7 @@ impl std::fmt::Display for Fault {
                 "the base tilted {tilt:.2} rad, past the limit {limit:.2} rad by {:.2}",
                 tilt - limit
             ),
+            Fault::PolicyFailed { message } => write!(f, "the policy failed: {message}"),
             Fault::OperatorStop { how } => write!(f, "operator stop ({how})"),
         }
     }
