@@ -33,7 +33,7 @@ impl Default for DeployConfig {
     fn default() -> Self {
         Self {
             watchdog_s: 0.1,
-            wait_s: 5.0,
+            wait_s: 10.0,
             damping_s: 0.5,
             damping_kd_scale: 1.0,
             ramp_s: 3.0,
