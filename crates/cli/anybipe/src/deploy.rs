@@ -96,16 +96,7 @@ pub fn run(args: DeployArgs) -> Result<()> {
         }
         "sim" => {
             let start = if args.sim_start_offset != 0.0 {
-                StartPose::Joints(
-                    model
-                        .joints
-                        .iter()
-                        .map(|j| {
-                            let mid = 0.5 * (j.range[0] + j.range[1]);
-                            j.default + args.sim_start_offset.copysign(mid - j.default)
-                        })
-                        .collect(),
-                )
+                StartPose::offset(&model, args.sim_start_offset)
             } else {
                 StartPose::Default
             };

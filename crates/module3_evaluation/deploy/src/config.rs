@@ -52,12 +52,7 @@ impl DeployConfig {
             path: path.to_path_buf(),
             message,
         };
-        let cfg: Self = match table {
-            None => Self::default(),
-            Some(t) => toml::Value::Table(t.clone())
-                .try_into()
-                .map_err(|e: toml::de::Error| bad(e.message().to_string()))?,
-        };
+        let cfg: Self = anybipe_sim::config::parse_section(table).map_err(bad)?;
         let positive = [
             ("watchdog_s", cfg.watchdog_s),
             ("wait_s", cfg.wait_s),

@@ -71,11 +71,6 @@ pub struct DeployReport {
     pub largest_ramp_step: f64,
 }
 
-/// The command of the schedule at policy time `t` (zero after its end).
-fn command_at(schedule: &[Segment], t: f64) -> [f64; 3] {
-    anybipe_eval::twin::command_at(schedule, t)
-}
-
 /// Runs `policy` on `robot` under the supervisor until `opts.duration_s` has passed or the
 /// supervisor stopped it; the robot is left in damping either way.
 pub fn deploy(
@@ -172,7 +167,7 @@ pub fn deploy(
                 robot.policy_started();
             }
             let tp = t - *policy_since.get_or_insert(t);
-            let cmd = command_at(&opts.schedule, tp);
+            let cmd = anybipe_eval::twin::command_at(&opts.schedule, tp);
             let m = Measurement {
                 quat: state.quat,
                 gyro: state.gyro,
@@ -223,7 +218,9 @@ pub fn deploy(
                 }
             }
         }
-        let policy_cmd = policy_since.map_or([0.0; 3], |p| command_at(&opts.schedule, t - p));
+        let policy_cmd = policy_since.map_or([0.0; 3], |p| {
+            anybipe_eval::twin::command_at(&opts.schedule, t - p)
+        });
         attempt!(log.step(&StepRecord {
             t,
             imu: Imu {

@@ -19,6 +19,22 @@ pub enum StartPose {
     Joints(Vec<f64>),
 }
 
+impl StartPose {
+    /// Every joint `offset` (rad) from its default pose, towards the middle of its range.
+    pub fn offset(robot: &RobotModel, offset: f64) -> Self {
+        StartPose::Joints(
+            robot
+                .joints
+                .iter()
+                .map(|j| {
+                    let mid = 0.5 * (j.range[0] + j.range[1]);
+                    j.default + offset.copysign(mid - j.default)
+                })
+                .collect(),
+        )
+    }
+}
+
 /// The twin's world as a robot.
 pub struct SimRobot {
     robot: RobotModel,
@@ -44,23 +60,17 @@ impl SimRobot {
         let (robot, model, spawn) = anybipe_eval::twin::world(task, robot_cfg, twin, "flat")?;
         let substeps = ((task.policy_dt() / twin.sim_dt).round() as usize).max(1);
         let mut data = MjData::new(model);
+        let joints: Vec<f64> = robot
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| match start {
+                StartPose::Default => j.default,
+                StartPose::Joints(q) => q.get(i).copied().unwrap_or(j.default),
+            })
+            .collect();
+        anybipe_eval::twin::place(&mut data, &robot, task, spawn, &joints);
         let b = robot.base_qpos_adr;
-        {
-            let qpos = data.qpos_mut();
-            qpos[b..b + 3].copy_from_slice(&[
-                spawn[0],
-                spawn[1],
-                spawn[2] + robot_cfg.nominal_base_height + task.init_state.spawn_clearance,
-            ]);
-            qpos[b + 3..b + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
-            for (i, j) in robot.joints.iter().enumerate() {
-                qpos[j.qpos_adr] = match start {
-                    StartPose::Default => j.default,
-                    StartPose::Joints(q) => q.get(i).copied().unwrap_or(j.default),
-                };
-            }
-        }
-        data.forward();
         let held = Some(data.qpos()[b..b + 7].to_vec());
         Ok(Self {
             held,

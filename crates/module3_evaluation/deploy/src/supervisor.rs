@@ -159,12 +159,7 @@ pub struct Supervisor {
     transitions: Vec<Transition>,
 }
 
-/// Tilt of the base from its orientation (rad): the angle between its z axis and the vertical.
-pub fn tilt(quat: [f64; 4]) -> f64 {
-    (-anybipe_eval::estimator::projected_gravity(quat)[2])
-        .clamp(-1.0, 1.0)
-        .acos()
-}
+pub use anybipe_eval::estimator::tilt;
 
 impl Supervisor {
     /// A supervisor for `joints`, the tilt limit `max_tilt` (rad) unless `[deploy] max_tilt` sets one.

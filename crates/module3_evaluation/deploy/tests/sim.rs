@@ -210,22 +210,18 @@ fn a_joint_driven_past_its_soft_limit_stops_the_robot() {
 fn starting_far_from_the_default_pose_the_ramp_bounds_every_target_step() {
     let s = setup();
     let dir = out("ramp");
-    let start: Vec<f64> = s
-        .model
-        .joints
-        .iter()
-        .map(|j| {
-            let mid = 0.5 * (j.range[0] + j.range[1]);
-            j.default + 0.4f64.copysign(mid - j.default)
-        })
-        .collect();
     let cfg = DeployConfig {
         ramp_s: 0.2,
         ramp_max_step: 0.01,
         ..quick()
     };
-    let mut robot =
-        SimRobot::new(&s.task, &s.robot_cfg, &s.twin, &StartPose::Joints(start)).unwrap();
+    let mut robot = SimRobot::new(
+        &s.task,
+        &s.robot_cfg,
+        &s.twin,
+        &StartPose::offset(&s.model, 0.4),
+    )
+    .unwrap();
     let r = run(&s, &fixture_policy(), &mut robot, &cfg, 2.5, &dir);
     // 0.4 rad at 0.01 rad a step: the bound, not the 0.2 s ramp, sets the pace.
     assert!(

@@ -208,3 +208,8 @@ impl VelocityEstimator {
 pub fn projected_gravity(quat: [f64; 4]) -> [f64; 3] {
     quat_rotate_inverse(quat, [0.0, 0.0, -1.0])
 }
+
+/// Tilt of the base (rad): the angle between its z axis and the vertical.
+pub fn tilt(quat: [f64; 4]) -> f64 {
+    (-projected_gravity(quat)[2]).clamp(-1.0, 1.0).acos()
+}

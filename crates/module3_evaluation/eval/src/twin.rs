@@ -6,7 +6,7 @@
 //! the policy's order and the hardware's. Every control step goes to the state-tracker log.
 use crate::config::{JointOrder, Segment, Solver, TwinConfig};
 use crate::error::EvalError;
-use crate::estimator::projected_gravity;
+use crate::estimator;
 use crate::observe::{Measurement, ObservationBuilder};
 use crate::tracker::{Event, EventKind, Imu, Meta, SimTruth, StepRecord, TrackerWriter};
 use anybipe_policy::OnnxPolicy;
@@ -224,6 +224,30 @@ pub fn world(
     Ok((robot, Arc::new(m), [origin[0], origin[1], ground]))
 }
 
+/// Stands the robot upright on `spawn` (the ground point `world` returns), its base at the nominal
+/// height plus the task's spawn clearance, the joints at `joints` (policy order); forwards the
+/// kinematics.
+pub fn place(
+    data: &mut MjData<Arc<MjModel>>,
+    robot: &RobotModel,
+    task: &TaskConfig,
+    spawn: [f64; 3],
+    joints: &[f64],
+) {
+    let b = robot.base_qpos_adr;
+    let qpos = data.qpos_mut();
+    qpos[b..b + 3].copy_from_slice(&[
+        spawn[0],
+        spawn[1],
+        spawn[2] + robot.robot.nominal_base_height + task.init_state.spawn_clearance,
+    ]);
+    qpos[b + 3..b + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+    for (j, q) in robot.joints.iter().zip(joints) {
+        qpos[j.qpos_adr] = *q;
+    }
+    data.forward();
+}
+
 impl Twin<'_> {
     /// Physics steps per policy step.
     pub fn decimation(&self) -> usize {
@@ -273,19 +297,8 @@ impl Twin<'_> {
         )?;
         let mut data = MjData::new(model.clone());
         let (b, v) = (robot.base_qpos_adr, robot.base_dof_adr);
-        {
-            let qpos = data.qpos_mut();
-            qpos[b..b + 3].copy_from_slice(&[
-                spawn[0],
-                spawn[1],
-                spawn[2] + self.robot.nominal_base_height + self.task.init_state.spawn_clearance,
-            ]);
-            qpos[b + 3..b + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
-            for j in &robot.joints {
-                qpos[j.qpos_adr] = j.default;
-            }
-        }
-        data.forward();
+        let defaults: Vec<f64> = robot.joints.iter().map(|j| j.default).collect();
+        place(&mut data, &robot, self.task, spawn, &defaults);
         std::fs::create_dir_all(dir).map_err(|source| EvalError::Io {
             path: dir.to_path_buf(),
             source,
@@ -306,7 +319,6 @@ impl Twin<'_> {
             note: format!("policy {}", self.policy.path().display()),
         })?;
         // Motor targets as the drivers receive them: (physics step from which they apply, targets).
-        let defaults: Vec<f64> = robot.joints.iter().map(|j| j.default).collect();
         let mut pending: VecDeque<(usize, Vec<f64>)> = VecDeque::new();
         let mut targets = defaults.clone();
         let mut obs = vec![0.0f32; builder.len()];
@@ -446,7 +458,7 @@ impl Twin<'_> {
             let t_next = (k + 1) as f64 * control_dt;
             let qpos = data.qpos();
             let quat_now = [qpos[b + 3], qpos[b + 4], qpos[b + 5], qpos[b + 6]];
-            let tilt_now = (-projected_gravity(quat_now)[2]).clamp(-1.0, 1.0).acos();
+            let tilt_now = estimator::tilt(quat_now);
             let terms = &self.task.terminations;
             let ground_z = spawn[2];
             if !finite {

@@ -390,7 +390,8 @@ impl<'a> Runner<'a> {
             ));
             for name in &alive {
                 let t = train_dir(name);
-                if trained_to(&t) >= target {
+                let from = trained_to(&t);
+                if from >= target {
                     continue;
                 }
                 let threads = self.cfg.threads_per_job;
@@ -398,7 +399,7 @@ impl<'a> Runner<'a> {
                 let job = self.job(&format!("train_{name}"), &stage, threads, &logs);
                 let what = Watched {
                     dir: Some(t.clone()),
-                    from: trained_to(&t),
+                    from,
                     target: Some(target),
                     ..Watched::stage(Some(i), "train", Some(name))
                 };
