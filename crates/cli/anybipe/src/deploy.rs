@@ -1,7 +1,8 @@
 //! `anybipe deploy`: an exported policy on a robot under the safety supervisor, logged with the
 //! state tracker (`anybipe eval --log` reads the log).
+use anybipe_deploy::commands::{self, KEYBOARD_HELP, Ranges, RawTerminal};
 use anybipe_deploy::sim::{SimRobot, StartPose};
-use anybipe_deploy::{DeployConfig, DeployOptions, deploy};
+use anybipe_deploy::{Commands, DeployConfig, DeployOptions, deploy};
 use anybipe_eval::TwinConfig;
 use anybipe_eval::config::Segment;
 use anybipe_policy::OnnxPolicy;
@@ -30,10 +31,15 @@ pub struct DeployArgs {
     /// `--robot unitree`: the DDS domain (the robot's is 0; Unitree's simulators use 1).
     #[arg(long, default_value_t = 0)]
     domain: u16,
-    /// Velocity commands: a schedule file (TOML, `[[segment]] duration_s = 5.0, command = [vx,
-    /// vy, yaw_rate]`, from the policy's start); default: the task's twin schedule.
+    /// Velocity commands: `keyboard` (stdin; w/s, a/d, q/e step the command, space stops),
+    /// `gamepad` (Linux joystick device, `[deploy.gamepad]`), or a schedule file (TOML,
+    /// `[[segment]] duration_s = 5.0, command = [vx, vy, yaw_rate]`, from the policy's start);
+    /// default: the task's twin schedule. A live source that goes silent stops the robot.
     #[arg(long)]
-    commands: Option<PathBuf>,
+    commands: Option<String>,
+    /// `--commands gamepad`: the joystick device (default: `[deploy.gamepad] device`).
+    #[arg(long)]
+    gamepad: Option<PathBuf>,
     /// Seconds to run in all (waiting, damping and the ramp included).
     #[arg(long, default_value_t = 20.0)]
     duration: f64,
@@ -63,17 +69,40 @@ pub fn run(args: DeployArgs) -> Result<()> {
     let cfg = DeployConfig::from_task(&path, task.deploy.as_ref())?;
     let twin = TwinConfig::from_task(&path, task.twin.as_ref())?;
     let policy = OnnxPolicy::load(&args.policy)?;
-    let schedule = match &args.commands {
+    let ranges = Ranges::of(&task);
+    let mut _raw = None;
+    let commands = match args.commands.as_deref() {
+        Some("keyboard") => {
+            _raw = RawTerminal::enter();
+            println!("commands from the keyboard; {KEYBOARD_HELP}");
+            Commands::Live(commands::keyboard(
+                std::io::stdin(),
+                ranges,
+                cfg.keyboard_step,
+            ))
+        }
+        Some("gamepad") => {
+            let device = args.gamepad.clone().unwrap_or(cfg.gamepad.device.clone());
+            let file = std::fs::File::open(&device)
+                .with_context(|| format!("--commands gamepad: opening {}", device.display()))?;
+            println!(
+                "commands from the gamepad {} (stop: button {:?})",
+                device.display(),
+                cfg.gamepad.stop_buttons
+            );
+            Commands::Live(commands::gamepad(file, ranges, cfg.gamepad.clone()))
+        }
         Some(file) => {
             let text = std::fs::read_to_string(file)
-                .with_context(|| format!("reading --commands {}", file.display()))?;
-            let s: Schedule = toml::from_str(&text)
-                .with_context(|| format!("--commands {}: not a schedule", file.display()))?;
-            s.segment
+                .with_context(|| format!("reading --commands {file}"))?;
+            let s: Schedule = toml::from_str(&text).with_context(|| {
+                format!("--commands {file}: not a schedule (nor `keyboard`, `gamepad`)")
+            })?;
+            Commands::Schedule(s.segment)
         }
         None => {
             let track = [1.0f64.min(task.commands.lin_vel_x[1]).max(0.0), 0.0, 0.0];
-            twin.schedule_or(track)
+            Commands::Schedule(twin.schedule_or(track))
         }
     };
     let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain))?;
@@ -106,7 +135,7 @@ pub fn run(args: DeployArgs) -> Result<()> {
     };
     let opts = DeployOptions {
         duration_s: args.duration,
-        schedule,
+        commands,
         log: args.log.clone(),
         stop_file: args.stop_file.clone(),
         estimator_alpha: twin.estimator_alpha,

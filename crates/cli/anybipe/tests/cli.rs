@@ -1048,3 +1048,71 @@ fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
     let o = anybipe(&["deploy", WALK, "--robot", "spot", "--log", log.as_str()]);
     assert!(!o.status.success() && text(&o).contains("--robot spot"));
 }
+
+#[test]
+fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_when_they_go_silent()
+ {
+    use std::io::Write;
+    use std::process::Stdio;
+    let out = tmp("cli_deploy_live");
+    std::fs::create_dir_all(&out).unwrap();
+    // A gamepad: the joystick device's records through a FIFO, from this process.
+    let js = format!("{out}/js0");
+    assert!(Command::new("mkfifo").arg(&js).status().unwrap().success());
+    let log = format!("{out}/pad.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args(["deploy", WALK, "--commands", "gamepad", "--gamepad", &js])
+        .args(["--duration", "30", "--log", &log])
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let record = |kind: u8, number: u8, value: i16| {
+        let mut b = [0u8; 8];
+        b[4..6].copy_from_slice(&value.to_ne_bytes());
+        b[6] = kind;
+        b[7] = number;
+        b
+    };
+    let mut pad = std::fs::OpenOptions::new().write(true).open(&js).unwrap();
+    // Left stick half up: forward. Then, with the policy driving, button B.
+    pad.write_all(&record(2, 1, -16384)).unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(7));
+    pad.write_all(&record(1, 1, 1)).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("ramp -> policy")
+            && t.contains("policy -> stopped: operator stop (gamepad button 1)"),
+        "{t}"
+    );
+    // The keyboard: keys on stdin, then stdin closes: the source went silent, damping.
+    let log = format!("{out}/keys.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args(["deploy", WALK, "--commands", "keyboard"])
+        .args(["--duration", "30", "--log", &log])
+        .current_dir(repo())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(b"ww").unwrap();
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("w/s forward")
+            && t.contains("the keyboard command source went silent: the keyboard's input closed"),
+        "{t}"
+    );
+    // Neither a schedule nor a live source: named.
+    let o = anybipe(&["deploy", WALK, "--commands", "joystick", "--log", &log]);
+    assert!(
+        !o.status.success() && text(&o).contains("--commands joystick"),
+        "{}",
+        text(&o)
+    );
+}

@@ -27,6 +27,41 @@ pub struct DeployConfig {
     pub target_limit: f64,
     /// Tilt (rad) past which the robot counts as falling (0: the task's `max_tilt`).
     pub max_tilt: f64,
+    /// `--commands keyboard`: how much one key press changes the command (m/s, rad/s).
+    pub keyboard_step: f64,
+    /// `--commands gamepad`: the device and its sticks.
+    pub gamepad: GamepadConfig,
+}
+
+/// `[deploy.gamepad]`: which sticks give the command (Linux joystick numbering; the defaults are
+/// an XInput pad's: left stick forward and sideways, right stick turning).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GamepadConfig {
+    /// The joystick device.
+    pub device: std::path::PathBuf,
+    /// Axis numbers of the forward, lateral and yaw-rate commands.
+    pub axis_vx: u8,
+    pub axis_vy: u8,
+    pub axis_yaw: u8,
+    /// Share of a stick's travel about its centre that counts as zero.
+    pub deadzone: f64,
+    /// Buttons that stop the robot (damping).
+    pub stop_buttons: Vec<u8>,
+}
+
+impl Default for GamepadConfig {
+    fn default() -> Self {
+        Self {
+            device: "/dev/input/js0".into(),
+            axis_vx: 1,
+            axis_vy: 0,
+            axis_yaw: 3,
+            deadzone: 0.1,
+            // B of an XInput pad (Unitree's own remote damps on B too).
+            stop_buttons: vec![1],
+        }
+    }
 }
 
 impl Default for DeployConfig {
@@ -41,6 +76,8 @@ impl Default for DeployConfig {
             soft_limit: 1.0,
             target_limit: 0.95,
             max_tilt: 0.0,
+            keyboard_step: 0.1,
+            gamepad: GamepadConfig::default(),
         }
     }
 }
@@ -58,6 +95,7 @@ impl DeployConfig {
             ("wait_s", cfg.wait_s),
             ("ramp_s", cfg.ramp_s),
             ("ramp_max_step", cfg.ramp_max_step),
+            ("keyboard_step", cfg.keyboard_step),
         ];
         if let Some((k, v)) = positive.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
             return Err(bad(format!("`{k}` must be positive, got {v}")));
@@ -73,6 +111,18 @@ impl DeployConfig {
         if !(cfg.damping_s >= 0.0 && cfg.damping_kd_scale >= 0.0 && cfg.max_tilt >= 0.0) {
             return Err(bad(
                 "`damping_s`, `damping_kd_scale` and `max_tilt` must not be negative".into(),
+            ));
+        }
+        if !(cfg.gamepad.deadzone >= 0.0 && cfg.gamepad.deadzone < 1.0) {
+            return Err(bad(format!(
+                "`gamepad.deadzone` must be in [0, 1), got {}",
+                cfg.gamepad.deadzone
+            )));
+        }
+        if cfg.gamepad.stop_buttons.is_empty() {
+            return Err(bad(
+                "`gamepad.stop_buttons` is empty: a gamepad needs a button that stops the robot"
+                    .into(),
             ));
         }
         Ok(cfg)

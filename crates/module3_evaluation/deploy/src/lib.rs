@@ -4,6 +4,7 @@
 //! real robot's protocol next to it), under the safety [`supervisor`]: wait for state, damping,
 //! a bounded ramp to the default pose, the policy, and back to damping on any fault. Every
 //! transition and fault is an event of the state-tracker log, which `anybipe eval --log` reads.
+pub mod commands;
 pub mod config;
 pub mod error;
 pub mod robot;
@@ -12,7 +13,8 @@ pub mod sim;
 pub mod supervisor;
 pub mod unitree;
 
-pub use config::DeployConfig;
+pub use commands::Commands;
+pub use config::{DeployConfig, GamepadConfig};
 pub use error::DeployError;
 pub use robot::{MotorCommand, Robot, RobotState};
 pub use runtime::{DeployOptions, DeployReport, deploy};

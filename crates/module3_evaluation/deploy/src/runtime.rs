@@ -2,11 +2,11 @@
 //! each step reads the robot's newest state, lets the supervisor decide, runs the policy when it
 //! drives (the twin's observation code), sends the command, and logs the step. The log is the
 //! state tracker's MCAP, flushed every second.
+use crate::commands::Commands;
 use crate::config::DeployConfig;
 use crate::error::DeployError;
 use crate::robot::{Robot, RobotState};
 use crate::supervisor::{Fault, Joints, Mode, Supervisor, Transition};
-use anybipe_eval::config::Segment;
 use anybipe_eval::observe::{Measurement, ObservationBuilder};
 use anybipe_eval::tracker::{Event, EventKind, Imu, Meta, StepRecord, TrackerWriter};
 use anybipe_policy::OnnxPolicy;
@@ -19,8 +19,9 @@ use std::time::{Duration, Instant};
 pub struct DeployOptions {
     /// Seconds to run in all (waiting, damping and the ramp included).
     pub duration_s: f64,
-    /// The velocity commands over time (the policy's time: from when it takes over).
-    pub schedule: Vec<Segment>,
+    /// The velocity commands: a schedule over the policy's time (from when it takes over), or a
+    /// live source (keyboard, gamepad) polled every step.
+    pub commands: Commands,
     /// The state-tracker log to write.
     pub log: PathBuf,
     /// A file whose appearance is an operator stop.
@@ -160,14 +161,24 @@ pub fn deploy(
                 },
             );
         }
+        // The command source is polled in every mode: a live one lost during the ramp is a
+        // fault too (any doubt means damping).
+        let tp = policy_since.map_or(0.0, |p| t - p);
+        let cmd = match opts.commands.poll(tp) {
+            Ok(c) => c,
+            Err(f) => {
+                sup.stop(t, f);
+                [0.0; 3]
+            }
+        };
         let mode = sup.update(t, Some(&state));
         let mut action = vec![0.0f32; joints.names.len()];
         let targets = if mode == Mode::Policy {
             if policy_since.is_none() {
                 robot.policy_started();
             }
+            // The policy's clock starts at its first step (the command above was polled at 0).
             let tp = t - *policy_since.get_or_insert(t);
-            let cmd = anybipe_eval::twin::command_at(&opts.schedule, tp);
             let m = Measurement {
                 quat: state.quat,
                 gyro: state.gyro,
@@ -202,8 +213,8 @@ pub fn deploy(
         } else {
             None
         };
-        let cmd = sup.command(t, &state, targets.as_deref());
-        if let Some(c) = &cmd {
+        let motor = sup.command(t, &state, targets.as_deref());
+        if let Some(c) = &motor {
             attempt!(robot.send(c));
             if sup.mode() == Mode::Ramp {
                 if let Some(p) = &prev_ramp {
@@ -218,9 +229,11 @@ pub fn deploy(
                 }
             }
         }
-        let policy_cmd = policy_since.map_or([0.0; 3], |p| {
-            anybipe_eval::twin::command_at(&opts.schedule, t - p)
-        });
+        let policy_cmd = if policy_since.is_some() {
+            cmd
+        } else {
+            [0.0; 3]
+        };
         attempt!(log.step(&StepRecord {
             t,
             imu: Imu {

@@ -2,8 +2,8 @@
 //! state -> damping -> a ramp from the measured pose to the default pose (every target step
 //! bounded) -> the policy -> back to damping on any fault, for good. Any doubt means damping:
 //! state older than the watchdog, a NaN action, a joint past its soft limit, a tilt past the
-//! limit, an operator's stop. (The command sources built so far, schedules, never go silent.) Every transition is recorded with its
-//! time and, for a fault, why and by how much.
+//! limit, an operator's stop, a live command source gone silent. Every transition is recorded
+//! with its time and, for a fault, why and by how much.
 use crate::config::DeployConfig;
 use crate::robot::{MotorCommand, RobotState};
 
@@ -53,8 +53,10 @@ pub enum Fault {
     Tilt { tilt: f64, limit: f64 },
     /// The policy could not be run (inference failed).
     PolicyFailed { message: String },
-    /// An operator stopped the robot (Ctrl-C, the stop file).
+    /// An operator stopped the robot (Ctrl-C, the stop file, a key, a gamepad button).
     OperatorStop { how: String },
+    /// The live command source went silent (the keyboard's input closed, the gamepad gone).
+    CommandLost { source: String, cause: String },
 }
 
 impl std::fmt::Display for Fault {
@@ -81,6 +83,9 @@ impl std::fmt::Display for Fault {
             ),
             Fault::PolicyFailed { message } => write!(f, "the policy failed: {message}"),
             Fault::OperatorStop { how } => write!(f, "operator stop ({how})"),
+            Fault::CommandLost { source, cause } => {
+                write!(f, "the {source} command source went silent: {cause}")
+            }
         }
     }
 }

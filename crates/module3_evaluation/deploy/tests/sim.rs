@@ -4,22 +4,14 @@
 //! get the supervisor's answer.
 mod common;
 
+use common::{Setup, root};
+
 use anybipe_deploy::sim::{SimRobot, StartPose};
 use anybipe_deploy::{DeployConfig, DeployOptions, DeployReport, Fault, Mode, deploy};
-use anybipe_eval::TwinConfig;
 use anybipe_eval::evaluation::Assessor;
 use anybipe_eval::tracker::{EventKind, Log};
 use anybipe_policy::{OnnxPolicy, export_linear};
-use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
 use std::path::{Path, PathBuf};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
-}
-
-fn task() -> (TaskConfig, RobotConfig) {
-    TaskConfig::load(&root().join("tasks/pointfoot_flat.toml")).expect("the shipped task")
-}
 
 fn out(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("anybipe-deploy-{}-{name}", std::process::id()));
@@ -37,23 +29,8 @@ fn quick() -> DeployConfig {
     }
 }
 
-struct Setup {
-    task: TaskConfig,
-    robot_cfg: RobotConfig,
-    model: RobotModel,
-    twin: TwinConfig,
-}
-
 fn setup() -> Setup {
-    let (task, robot_cfg) = task();
-    let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain)).unwrap();
-    let twin = TwinConfig::from_task(&task.path, task.twin.as_ref()).unwrap();
-    Setup {
-        task,
-        robot_cfg,
-        model,
-        twin,
-    }
+    common::setup("tasks/pointfoot_flat.toml")
 }
 
 fn run(
@@ -66,7 +43,7 @@ fn run(
 ) -> DeployReport {
     let opts = DeployOptions {
         duration_s: seconds,
-        schedule: s.twin.schedule_or([1.0, 0.0, 0.0]),
+        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([1.0, 0.0, 0.0])),
         log: dir.join("run.mcap"),
         stop_file: Some(dir.join("STOP")),
         estimator_alpha: s.twin.estimator_alpha,
@@ -253,4 +230,68 @@ fn an_operator_stop_file_means_damping_and_an_operator_stop_in_the_log() {
     assert!(matches!(&r.fault, Some(Fault::OperatorStop { .. })));
     let log = Log::read(&r.log).unwrap();
     assert!(log.operator_stopped());
+}
+
+#[test]
+fn keys_drive_the_command_and_a_keyboard_that_goes_silent_means_damping() {
+    use std::io::Write;
+    let s = setup();
+    let dir = out("keyboard");
+    let mut robot = SimRobot::new(&s.task, &s.robot_cfg, &s.twin, &StartPose::Default).unwrap();
+    let (r, mut w) = std::io::pipe().unwrap();
+    let live =
+        anybipe_deploy::commands::keyboard(r, anybipe_deploy::commands::Ranges::of(&s.task), 0.1);
+    // An operator: three presses forward before the policy starts, then the keyboard's input
+    // closes 2.5 s after the start (the ramp of `quick` ends at about 0.8 s).
+    let operator = std::thread::spawn(move || {
+        w.write_all(b"www").unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(2500));
+        drop(w);
+    });
+    let opts = DeployOptions {
+        duration_s: 10.0,
+        commands: anybipe_deploy::Commands::Live(live),
+        log: dir.join("run.mcap"),
+        stop_file: None,
+        estimator_alpha: s.twin.estimator_alpha,
+    };
+    let r = deploy(
+        &s.task,
+        &s.model,
+        &fixture_policy(),
+        &mut robot,
+        &quick(),
+        &opts,
+    )
+    .unwrap();
+    operator.join().unwrap();
+    assert_eq!(
+        modes(&r),
+        [Mode::Damping, Mode::Ramp, Mode::Policy, Mode::Stopped]
+    );
+    let stop = r.transitions.last().unwrap();
+    assert!(
+        matches!(&r.fault, Some(Fault::CommandLost { source, .. }) if source == "keyboard"),
+        "{:?}",
+        r.fault
+    );
+    // Stopped when the input closed (within a few control periods), not at the planned end.
+    assert!((2.4..3.0).contains(&stop.t), "stopped at {:.3} s", stop.t);
+    // The policy ran with the keys' command, and the log says so; its last event names the cause.
+    let log = Log::read(&r.log).unwrap();
+    let driven: Vec<_> = log.steps.iter().filter(|st| st.command[0] != 0.0).collect();
+    assert!(driven.len() > 50, "{} steps with a command", driven.len());
+    assert!(
+        driven
+            .iter()
+            .all(|st| (st.command[0] - 0.3).abs() < 1e-9 && st.command[1] == 0.0),
+        "{:?}",
+        driven[0].command
+    );
+    let last = log.events.last().unwrap();
+    assert!(
+        last.note.contains("keyboard command source went silent"),
+        "{}",
+        last.note
+    );
 }

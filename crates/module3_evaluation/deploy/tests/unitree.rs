@@ -5,100 +5,19 @@
 //! `scripts/setup-unitree-standin.sh`; a test fails, never skips, when it cannot start.
 mod common;
 
+use common::standin::StandIn;
+use common::{Setup, setup};
+
 use anybipe_deploy::unitree::dds::Link;
 use anybipe_deploy::unitree::msgs::{GO_LOW_CMD, GO_LOW_STATE, go};
 use anybipe_deploy::unitree::robot::{UnitreeConfig, UnitreeRobot};
 use anybipe_deploy::unitree::wire::{crc32, to_cdr};
 use anybipe_deploy::{DeployConfig, DeployOptions, DeployReport, Fault, Mode, deploy};
-use anybipe_eval::TwinConfig;
 use anybipe_eval::evaluation::Assessor;
 use anybipe_eval::tracker::{EventKind, Log};
 use anybipe_policy::{OnnxPolicy, export_linear};
-use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
-use std::sync::Once;
 use std::time::Duration;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
-}
-
-fn setup_python() {
-    static SETUP: Once = Once::new();
-    SETUP.call_once(|| {
-        let out = Command::new(root().join("scripts/setup-unitree-standin.sh"))
-            .output()
-            .expect("scripts/setup-unitree-standin.sh runs");
-        assert!(
-            out.status.success(),
-            "the stand-in robot's Python could not be set up: {}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    });
-}
-
-/// A running stand-in robot.
-struct StandIn {
-    child: Child,
-    status: PathBuf,
-}
-
-impl StandIn {
-    fn start(robot: &str, domain: u16, seconds: f64, extra: &[&str], dir: &Path) -> Self {
-        setup_python();
-        let status = dir.join("standin.json");
-        let log = std::fs::File::create(dir.join("standin.log")).unwrap();
-        let child = Command::new(root().join(".venv-unitree/bin/python"))
-            .arg(root().join("scripts/unitree_standin.py"))
-            .args(["--robot", &root().join(robot).display().to_string()])
-            .args(["--domain", &domain.to_string(), "--interface", "lo"])
-            .args(["--duration", &seconds.to_string()])
-            .args(["--status", &status.display().to_string()])
-            .args(extra)
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .spawn()
-            .expect("the stand-in starts");
-        Self { child, status }
-    }
-
-    /// Ends it (SIGTERM: it writes its status) and returns what it saw.
-    fn stop(mut self) -> serde_json::Value {
-        // SAFETY: a signal to our own child, which has not been waited for yet.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let st = self.child.wait().unwrap();
-        assert!(st.success(), "the stand-in failed: {st}");
-        serde_json::from_str(&std::fs::read_to_string(&self.status).unwrap()).unwrap()
-    }
-}
-
-impl Drop for StandIn {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-struct Setup {
-    task: TaskConfig,
-    robot_cfg: RobotConfig,
-    model: RobotModel,
-    twin: TwinConfig,
-}
-
-fn setup(task: &str) -> Setup {
-    let (task, robot_cfg) = TaskConfig::load(&root().join(task)).unwrap();
-    let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain)).unwrap();
-    let twin = TwinConfig::from_task(&task.path, task.twin.as_ref()).unwrap();
-    Setup {
-        task,
-        robot_cfg,
-        model,
-        twin,
-    }
-}
 
 fn out(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("anybipe-unitree-{}-{name}", std::process::id()));
@@ -144,7 +63,7 @@ fn run(
 ) -> DeployReport {
     let opts = DeployOptions {
         duration_s: seconds,
-        schedule: s.twin.schedule_or([0.0, 0.0, 0.0]),
+        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([0.0, 0.0, 0.0])),
         log: dir.join("run.mcap"),
         stop_file: None,
         estimator_alpha: s.twin.estimator_alpha,
@@ -312,7 +231,7 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
     let mut r = robot(&s, 47);
     let opts_schedule = DeployOptions {
         duration_s: 4.0,
-        schedule: s.twin.schedule_or([1.0, 0.0, 0.0]),
+        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([1.0, 0.0, 0.0])),
         log: dir.join("run.mcap"),
         stop_file: None,
         estimator_alpha: s.twin.estimator_alpha,

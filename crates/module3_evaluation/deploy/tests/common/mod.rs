@@ -1,7 +1,38 @@
-//! What the deployment tests share: a policy whose output is NaN.
+//! What the deployment tests and the jitter benchmark share: the shipped tasks loaded, a policy
+//! whose output is NaN, the stand-in robot.
+#![allow(dead_code)]
+pub mod standin;
+
+use anybipe_eval::TwinConfig;
 use anybipe_policy::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
-use anybipe_sim::{RobotModel, TaskConfig};
-use std::path::Path;
+use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
+use std::path::{Path, PathBuf};
+
+/// The repository's root (the shipped tasks and robots).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
+}
+
+/// A shipped task with its robot, model and twin settings.
+pub struct Setup {
+    pub task: TaskConfig,
+    pub robot_cfg: RobotConfig,
+    pub model: RobotModel,
+    pub twin: TwinConfig,
+}
+
+/// Loads the shipped task at `task` (relative to the root).
+pub fn setup(task: &str) -> Setup {
+    let (task, robot_cfg) = TaskConfig::load(&root().join(task)).expect("the shipped task");
+    let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain)).unwrap();
+    let twin = TwinConfig::from_task(&task.path, task.twin.as_ref()).unwrap();
+    Setup {
+        task,
+        robot_cfg,
+        model,
+        twin,
+    }
+}
 
 /// A policy of the task's layout whose normaliser divides by the smallest f32: gravity's z and
 /// the forward command become -inf and +inf, and their sum NaN (the exporter refuses NaN
