@@ -278,10 +278,12 @@ start_slurmd() {
 }
 
 started=0
+ctld_started_at=
 if ! pid_alive /run/slurmctld.pid slurmctld || ! ctld_ok; then
   # A slurmctld that does not answer (hung, or killed without cleaning up) is replaced.
   stop_daemon slurmctld
   say "starting slurmctld"
+  ctld_started_at=$SECONDS
   start_ctld || fail "slurmctld did not start"
   for _ in $(seq 1 $(( WAIT_S * 5 ))); do ctld_ok && break; sleep 0.2; done
   ctld_ok || fail "slurmctld does not answer 'scontrol ping' after ${WAIT_S} s"
@@ -335,5 +337,8 @@ if [ "$started" = 1 ] && [ "$(node_state)" = idle ]; then
     esac
   done
   [ "$job_state" = COMPLETED ] || fail "check job $job ended '${job_state:-unknown}', not COMPLETED: $(timeout 5 scontrol show job -o "$job" 2>/dev/null | grep -o 'Reason=[^ ]*' || true)"
+elif [ -n "$ctld_started_at" ]; then
+  # Jobs run on the node (recovered after a crash): no check job, but still wait out those ~3 s.
+  while (( SECONDS - ctld_started_at < 4 )); do sleep 0.2; done
 fi
 up_line

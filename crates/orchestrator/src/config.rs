@@ -110,6 +110,62 @@ pub struct LoopConfig {
     /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`); empty: none.
     #[serde(default)]
     pub deploy_hook: String,
+    /// Where stage jobs run: `local` (child processes of this machine) or `slurm` (batch jobs
+    /// of a Slurm cluster, `[loop.slurm]`; the run folder must be on a filesystem the nodes see).
+    #[serde(default)]
+    pub scheduler: SchedulerKind,
+    /// `[loop.slurm]`: the cluster's settings.
+    #[serde(default)]
+    pub slurm: SlurmConfig,
+}
+
+/// Where stage jobs run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchedulerKind {
+    #[default]
+    Local,
+    Slurm,
+}
+
+/// `[loop.slurm]`: how stage jobs are submitted to Slurm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlurmConfig {
+    /// `--partition` (empty: the cluster's default).
+    pub partition: String,
+    /// `--account` (empty: the user's default).
+    pub account: String,
+    /// `--qos` (empty: the default).
+    pub qos: String,
+    /// More `sbatch` options, each one word (`--constraint=avx2`, `--exclude=node07`).
+    pub extra: Vec<String>,
+    /// The most jobs queued or running at once (the rest wait in the loop).
+    pub max_jobs: usize,
+    /// Seconds between two looks at the queue (`squeue`).
+    pub poll_s: f64,
+    /// `--mem-per-cpu` in MB (0: the cluster's default, which on some clusters is a whole node).
+    pub mem_per_cpu_mb: u64,
+    /// GPUs per training job (`--gres=gpu:N`; 0: none).
+    pub gpus: u32,
+    /// How long the start-up probe job may wait in the queue and run (s).
+    pub probe_timeout_s: f64,
+}
+
+impl Default for SlurmConfig {
+    fn default() -> Self {
+        Self {
+            partition: String::new(),
+            account: String::new(),
+            qos: String::new(),
+            extra: Vec::new(),
+            max_jobs: 16,
+            poll_s: 5.0,
+            mem_per_cpu_mb: 2048,
+            gpus: 0,
+            probe_timeout_s: 600.0,
+        }
+    }
 }
 
 fn default_min_std() -> f64 {
@@ -165,6 +221,8 @@ impl Preset {
                 seed: 1,
                 reality_logs: String::new(),
                 deploy_hook: String::new(),
+                scheduler: SchedulerKind::Local,
+                slurm: SlurmConfig::default(),
             },
             // The paper's settings; the rest (temperature 0.4, R_ref first, ...) as in quick.
             Preset::Paper => LoopConfig {
@@ -220,6 +278,16 @@ impl LoopConfig {
         let share = |x: f64| x > 0.0 && x <= 1.0;
         if !share(cfg.c_bs) || !share(cfg.keep) {
             return Err(err("`c_bs` and `keep` must be in (0, 1]".into()));
+        }
+        if cfg.slurm.max_jobs == 0 || !(cfg.slurm.poll_s > 0.0 && cfg.slurm.poll_s.is_finite()) {
+            return Err(err(
+                "`slurm.max_jobs` must be at least 1 and `slurm.poll_s` positive".into(),
+            ));
+        }
+        if let Some(bad) = cfg.slurm.extra.iter().find(|o| !o.starts_with('-')) {
+            return Err(err(format!(
+                "`slurm.extra`: `{bad}` is not an sbatch option (each entry is one `--name=value`)"
+            )));
         }
         let base = path.parent().unwrap_or(Path::new("."));
         if !cfg.reality_logs.is_empty() && Path::new(&cfg.reality_logs).is_relative() {

@@ -7,12 +7,15 @@ use std::path::Path;
 /// Name of the file in the run folder.
 pub const COSTS_FILE: &str = "costs.json";
 
+/// The stage name of a job's wait in a cluster's queue (a cost row of its own before the job's).
+pub const QUEUE_STAGE: &str = "queue";
+
 /// One stage job as it ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageCost {
     /// Iteration of Algorithm 1; `None` for the reference reward's training.
     pub iteration: Option<usize>,
-    /// `design`, `train`, `eval` or `deploy`.
+    /// `design`, `train`, `eval`, `deploy`, or `queue` (a cluster's queue wait before one).
     pub stage: String,
     /// The candidate, for trainings, evaluations and deployments.
     pub candidate: Option<String>,

@@ -11,6 +11,7 @@ pub mod manifest;
 pub mod report;
 pub mod run;
 pub mod scheduler;
+pub mod slurm;
 pub mod supervisor;
 
 pub use config::{LoopConfig, Preset};
@@ -18,3 +19,4 @@ pub use live::{JobView, LiveView, Observer};
 pub use manifest::Manifest;
 pub use run::{RunError, Runner};
 pub use scheduler::{Done, Job, JobId, LocalProcesses, Outcome, Scheduler, Wait, detect_gpus};
+pub use slurm::{SlurmError, SlurmScheduler};

@@ -31,6 +31,9 @@ pub struct Job {
     /// Keep the loop's whole environment instead: only for the user's own command (the
     /// deployment hook, which runs no candidate code and may need the lab's robot set-up).
     pub inherit_env: bool,
+    /// A training: on a cluster it asks for the configured GPUs (`[loop.slurm] gpus`); this
+    /// machine's backend gives every job a free GPU when it has any.
+    pub gpu: bool,
 }
 
 /// Handle of a submitted job.
@@ -50,6 +53,10 @@ pub enum Outcome {
     TimedOut { limit: Duration },
     /// The process could not be started (or its logs could not be created).
     SpawnFailed { message: String },
+    /// A cluster ended it for using more memory than it asked for.
+    OutOfMemory,
+    /// A cluster lost it: its node failed, another job preempted it, someone cancelled it.
+    Lost { how: String },
 }
 
 impl Outcome {
@@ -68,6 +75,8 @@ impl Outcome {
             }
             Outcome::TimedOut { limit } => format!("timed out after {:.1} s", limit.as_secs_f64()),
             Outcome::SpawnFailed { message } => format!("could not start: {message}"),
+            Outcome::OutOfMemory => "killed for running out of memory (its memory request)".into(),
+            Outcome::Lost { how } => format!("lost on the cluster: {how}"),
         }
     }
 }
@@ -93,6 +102,8 @@ pub struct Done {
     pub outcome: Outcome,
     /// Wall time from start to end.
     pub wall: Duration,
+    /// Time it waited in a cluster's queue before it started (zero on this machine).
+    pub queued: Duration,
     /// The GPU it was given, if any.
     pub device: Option<String>,
 }
@@ -203,6 +214,7 @@ impl LocalProcesses {
                     name: job.name,
                     outcome: Outcome::SpawnFailed { message },
                     wall: Duration::ZERO,
+                    queued: Duration::ZERO,
                     device,
                 }),
             }
@@ -293,6 +305,7 @@ impl Scheduler for LocalProcesses {
                                 message: format!("waiting for it failed: {e}"),
                             },
                             wall: r.started.elapsed(),
+                            queued: Duration::ZERO,
                             device: r.device,
                         });
                     }
@@ -316,6 +329,7 @@ impl Scheduler for LocalProcesses {
                     name: r.job.name,
                     outcome,
                     wall: r.started.elapsed(),
+                    queued: Duration::ZERO,
                     device: r.device,
                 });
             }

@@ -24,6 +24,7 @@ fn sh(name: &str, script: &str, threads: usize, logs: &Path) -> Job {
         env: vec![],
         pass_env: vec![],
         inherit_env: false,
+        gpu: false,
     }
 }
 

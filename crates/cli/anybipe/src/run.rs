@@ -1,7 +1,9 @@
 //! `anybipe run`: the closed loop (paper Algorithm 1) over worker processes, resumable.
-use anybipe_orchestrator::config::{LoopConfig, RunConfig, SupervisorKind};
+use anybipe_orchestrator::config::{LoopConfig, RunConfig, SchedulerKind, SupervisorKind};
 use anybipe_orchestrator::manifest::{CONFIG_FILE, MANIFEST_FILE};
-use anybipe_orchestrator::{LocalProcesses, Preset, Runner, detect_gpus};
+use anybipe_orchestrator::{
+    LocalProcesses, Preset, Runner, Scheduler, SlurmScheduler, detect_gpus,
+};
 use anybipe_sim::TaskConfig;
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
@@ -131,16 +133,40 @@ pub fn run(args: RunArgs) -> Result<()> {
             format!(", GPUs {}", gpus.join(","))
         }
     );
-    let mut scheduler = LocalProcesses::new(threads, gpus);
+    let exe = std::env::current_exe().context("locating the anybipe binary")?;
+    let mut scheduler: Box<dyn Scheduler> = match c.scheduler {
+        SchedulerKind::Local => Box::new(LocalProcesses::new(threads, gpus)),
+        SchedulerKind::Slurm => {
+            let run_dir = std::path::absolute(&out)?;
+            println!(
+                "scheduler: Slurm{}; probing the cluster (a job that runs this binary on a node and writes into {})",
+                if c.slurm.partition.is_empty() {
+                    String::new()
+                } else {
+                    format!(" partition {}", c.slurm.partition)
+                },
+                run_dir.display()
+            );
+            let (s, probe) = SlurmScheduler::new(&c.slurm, &run_dir, &exe, c.threads_per_job)
+                .context("the Slurm scheduler")?;
+            println!(
+                "scheduler: the probe job waited {:.0} s in the queue, {:.1} s submission to answer; up to {} jobs at once",
+                probe.queued.as_secs_f64(),
+                probe.total.as_secs_f64(),
+                c.slurm.max_jobs
+            );
+            Box::new(s)
+        }
+    };
     let t0 = std::time::Instant::now();
     let mut terminal = crate::live::Terminal::new(t0);
     let mut runner = Runner::new(
-        std::env::current_exe().context("locating the anybipe binary")?,
+        exe,
         cfg.task.clone(),
         std::path::absolute(&out)?,
         cfg.loop_cfg.clone(),
         cfg.llm.clone(),
-        &mut scheduler,
+        scheduler.as_mut(),
         &mut terminal,
     );
     let manifest = runner.run()?;

@@ -315,7 +315,13 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
     scopes.dedup();
     let mut rows = Vec::new();
     for scope in scopes {
-        for stage in ["design", "train", "eval", "deploy"] {
+        for stage in [
+            "design",
+            crate::costs::QUEUE_STAGE,
+            "train",
+            "eval",
+            "deploy",
+        ] {
             // `None` is the reference's training, which belongs to no iteration.
             let keep = |j: &StageCost| j.iteration == scope && j.stage == stage;
             let jobs = costs.jobs.iter().filter(|j| keep(j)).count();

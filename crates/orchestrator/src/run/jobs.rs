@@ -1,7 +1,7 @@
 //! The loop's jobs: a stage as a job of the scheduler, waiting for jobs while the live view is
 //! drawn, and the cost of every job that ended.
 use super::{Runner, Watched};
-use crate::costs::StageCost;
+use crate::costs::{QUEUE_STAGE, StageCost};
 use crate::live::{JobView, LiveView, training_eta};
 use crate::scheduler::{Done, Job, Outcome, Wait};
 use anybipe_stages::Stage;
@@ -31,6 +31,7 @@ impl Runner<'_> {
             env: vec![],
             pass_env: vec![],
             inherit_env: false,
+            gpu: false,
         }
     }
 
@@ -50,12 +51,25 @@ impl Runner<'_> {
                         let now = SystemTime::now()
                             .duration_since(UNIX_EPOCH)
                             .map_or(0.0, |d| d.as_secs_f64());
+                        let start = now - done.wall.as_secs_f64();
+                        // A cluster's queue wait is a stage cost of its own, before the job's.
+                        if !done.queued.is_zero() {
+                            self.costs.jobs.push(StageCost {
+                                iteration: w.iteration,
+                                stage: QUEUE_STAGE.to_string(),
+                                candidate: w.candidate.clone(),
+                                target: w.target,
+                                start_unix: start - done.queued.as_secs_f64(),
+                                wall_s: done.queued.as_secs_f64(),
+                                outcome: format!("{} started", w.stage),
+                            });
+                        }
                         self.costs.jobs.push(StageCost {
                             iteration: w.iteration,
                             stage: w.stage.to_string(),
                             candidate: w.candidate,
                             target: w.target,
-                            start_unix: now - done.wall.as_secs_f64(),
+                            start_unix: start,
                             wall_s: done.wall.as_secs_f64(),
                             outcome: done.outcome.describe(),
                         });

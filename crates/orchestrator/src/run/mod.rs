@@ -396,7 +396,8 @@ impl<'a> Runner<'a> {
                 }
                 let threads = self.cfg.threads_per_job;
                 let stage = self.train_stage(&s(&sources[name]), &t, target, pi_ref, threads);
-                let job = self.job(&format!("train_{name}"), &stage, threads, &logs);
+                let mut job = self.job(&format!("train_{name}"), &stage, threads, &logs);
+                job.gpu = true;
                 let what = Watched {
                     dir: Some(t.clone()),
                     from,

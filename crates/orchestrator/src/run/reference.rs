@@ -117,6 +117,7 @@ impl Runner<'_> {
             _ => format!("train_reference_to_{target}"),
         };
         let mut job = self.job(&name, &stage, threads, &self.out.join(LOGS_DIR));
+        job.gpu = true;
         // Its time limit grows with its length against a candidate's.
         let scale = target as f64 / self.cfg.train_iterations as f64;
         job.time_limit = Some(Duration::from_secs_f64(
