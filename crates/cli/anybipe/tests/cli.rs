@@ -1116,3 +1116,71 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
         text(&o)
     );
 }
+
+#[test]
+fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_behind() {
+    let up = Command::new(repo().join("scripts/setup-slurm.sh"))
+        .output()
+        .unwrap();
+    assert!(
+        up.status.success(),
+        "Slurm could not be started: {}",
+        text(&up)
+    );
+    let dir = tmp("cli_run_slurm");
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = Path::new(&dir).join("task.toml");
+    let toml = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
+        .unwrap()
+        .replace(
+            "robot = \"../robots/pointfoot/robot.toml\"",
+            &format!(
+                "robot = \"{}\"",
+                repo().join("robots/pointfoot/robot.toml").display()
+            ),
+        )
+        + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nk = 2\nc_bs = 0.5\ntrain_iterations = 4\nenvs = 8\n\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\nmax_jobs = 2\n\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
+    std::fs::write(&task, toml).unwrap();
+    let out = format!("{dir}/run");
+    let o = anybipe(&["run", task.to_str().unwrap(), "--out", out.as_str()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("scheduler: Slurm") && t.contains("the probe job waited"),
+        "{t}"
+    );
+    let run = Path::new(&out);
+    // Every stage job went through sbatch: its batch script and its exit status are beside its logs.
+    for job in [
+        "iter_0/logs/design",
+        "iter_0/logs/train_offline00",
+        "iter_0/logs/train_offline01",
+    ] {
+        let d = run.join(job);
+        assert!(d.join("job.sbatch").is_file(), "{}", d.display());
+        assert_eq!(
+            std::fs::read_to_string(d.join("exit_status"))
+                .unwrap()
+                .trim(),
+            "code 0",
+            "{job}"
+        );
+    }
+    let costs: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("costs.json")).unwrap()).unwrap();
+    let stages: Vec<&str> = costs["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["stage"].as_str().unwrap())
+        .collect();
+    assert!(
+        stages.contains(&"design") && stages.contains(&"train") && stages.contains(&"eval"),
+        "{stages:?}"
+    );
+    // Nothing is left in the queue for a resume to adopt, and the report was written.
+    let left: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("slurm_jobs.json")).unwrap()).unwrap();
+    assert_eq!(left["jobs"].as_array().unwrap().len(), 0, "{left}");
+    assert!(run.join("report.html").is_file());
+}
