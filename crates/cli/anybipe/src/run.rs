@@ -134,8 +134,13 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
     );
     let exe = std::env::current_exe().context("locating the anybipe binary")?;
-    let mut scheduler: Box<dyn Scheduler> = match c.scheduler {
-        SchedulerKind::Local => Box::new(LocalProcesses::new(threads, gpus)),
+    let mut local;
+    let mut slurm = None;
+    let scheduler: &mut dyn Scheduler = match c.scheduler {
+        SchedulerKind::Local => {
+            local = LocalProcesses::new(threads, gpus);
+            &mut local
+        }
         SchedulerKind::Slurm => {
             let run_dir = std::path::absolute(&out)?;
             println!(
@@ -155,7 +160,7 @@ pub fn run(args: RunArgs) -> Result<()> {
                 probe.total.as_secs_f64(),
                 c.slurm.max_jobs
             );
-            Box::new(s)
+            slurm.insert(s)
         }
     };
     let t0 = std::time::Instant::now();
@@ -166,11 +171,20 @@ pub fn run(args: RunArgs) -> Result<()> {
         std::path::absolute(&out)?,
         cfg.loop_cfg.clone(),
         cfg.llm.clone(),
-        scheduler.as_mut(),
+        scheduler,
         &mut terminal,
     );
     let manifest = runner.run()?;
     drop(runner);
+    if let Some(s) = &slurm
+        && !s.adopted.is_empty()
+    {
+        println!(
+            "scheduler: adopted {} Slurm job(s) of the earlier loop instead of submitting them again: {:?}",
+            s.adopted.len(),
+            s.adopted
+        );
+    }
     drop(terminal);
     for it in &manifest.iterations {
         println!(

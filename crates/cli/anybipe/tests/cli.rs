@@ -877,6 +877,20 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
 }
 
 /// A headless Chromium (scripts/setup-chromium.sh installs Debian's package).
+/// The shipped point-foot task with its robot file's path made absolute (to be written elsewhere
+/// with more sections appended).
+fn pointfoot_task_with() -> String {
+    std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
+        .unwrap()
+        .replace(
+            "robot = \"../robots/pointfoot/robot.toml\"",
+            &format!(
+                "robot = \"{}\"",
+                repo().join("robots/pointfoot/robot.toml").display()
+            ),
+        )
+}
+
 fn chromium() -> String {
     for c in ["chromium", "chromium-browser"] {
         if Command::new("sh")
@@ -898,15 +912,7 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
     // A short twin schedule (a freshly started policy stands that long), every candidate
     // evaluated, and a deployment hook whose "robot" repeats the twin's run: the twin log.
     let hook = r#"cp "$(dirname "$ANYBIPE_LOG")/../twin_flat.mcap" "$ANYBIPE_LOG" && echo "$ANYBIPE_CANDIDATE" >> "$(dirname "$ANYBIPE_TASK")/deployed""#;
-    let toml = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
-        .unwrap()
-        .replace(
-            "robot = \"../robots/pointfoot/robot.toml\"",
-            &format!(
-                "robot = \"{}\"",
-                repo().join("robots/pointfoot/robot.toml").display()
-            ),
-        )
+    let toml = pointfoot_task_with()
         + &format!(
             "\n[loop]\nreference_first = true\nreference = \"pd\"\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nreference_iterations = 4\nreference_until_walks = false\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
         );
@@ -1130,15 +1136,7 @@ fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_beh
     let dir = tmp("cli_run_slurm");
     std::fs::create_dir_all(&dir).unwrap();
     let task = Path::new(&dir).join("task.toml");
-    let toml = std::fs::read_to_string(repo().join("tasks/pointfoot_flat.toml"))
-        .unwrap()
-        .replace(
-            "robot = \"../robots/pointfoot/robot.toml\"",
-            &format!(
-                "robot = \"{}\"",
-                repo().join("robots/pointfoot/robot.toml").display()
-            ),
-        )
+    let toml = pointfoot_task_with()
         + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nk = 2\nc_bs = 0.5\ntrain_iterations = 4\nenvs = 8\n\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\nmax_jobs = 2\n\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
     std::fs::write(&task, toml).unwrap();
     let out = format!("{dir}/run");
@@ -1183,4 +1181,90 @@ fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_beh
         serde_json::from_slice(&std::fs::read(run.join("slurm_jobs.json")).unwrap()).unwrap();
     assert_eq!(left["jobs"].as_array().unwrap().len(), 0, "{left}");
     assert!(run.join("report.html").is_file());
+}
+
+#[test]
+fn resume_after_a_kill_9_on_slurm_adopts_the_running_training_instead_of_submitting_it_again() {
+    let up = Command::new(repo().join("scripts/setup-slurm.sh"))
+        .output()
+        .unwrap();
+    assert!(
+        up.status.success(),
+        "Slurm could not be started: {}",
+        text(&up)
+    );
+    let dir = tmp("cli_run_slurm_resume");
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = Path::new(&dir).join("task.toml");
+    // One candidate, trained long enough (tens of seconds) to be killed in the middle.
+    let toml = pointfoot_task_with()
+        + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nk = 1\nc_bs = 1.0\ntrain_iterations = 300\nsupervisor = \"fixed\"\nrungs = 1\nenvs = 8\n\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\n\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
+    std::fs::write(&task, toml).unwrap();
+    let out = format!("{dir}/run");
+    let mut loop_ = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args(["run", task.to_str().unwrap(), "--out", &out])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let run = Path::new(&out);
+    let ledger = run.join("slurm_jobs.json");
+    let t0 = std::time::Instant::now();
+    // Wait until the training's job runs and has written progress.
+    let id = loop {
+        assert!(t0.elapsed().as_secs() < 300, "the training never ran");
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let Some(jobs) = std::fs::read(&ledger)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        else {
+            continue;
+        };
+        let train = jobs["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|j| j["name"].as_str().unwrap().starts_with("train_"))
+            .cloned();
+        let progressed =
+            std::fs::read_to_string(run.join("iter_0/logs/train_offline00/stdout.log"))
+                .is_ok_and(|l| l.contains("iteration"));
+        if let (Some(j), true) = (train, progressed) {
+            break j["slurm_id"].as_u64().unwrap();
+        }
+    };
+    // kill -9: the loop cannot cancel anything on its way out.
+    loop_.kill().unwrap();
+    loop_.wait().unwrap();
+    let state = Command::new("scontrol")
+        .args(["show", "job", "-o", &id.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&state.stdout).contains("JobState=RUNNING"),
+        "the killed loop's training runs on: {}",
+        text(&state)
+    );
+    let o = anybipe(&["run", "--resume", &out]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains(&format!(
+            "adopted 1 Slurm job(s) of the earlier loop instead of submitting them again: [{id}]"
+        )),
+        "{t}"
+    );
+    // The adopted training ran once, to its end, and the loop went on from it.
+    assert_eq!(
+        std::fs::read_to_string(run.join("iter_0/logs/train_offline00/exit_status"))
+            .unwrap()
+            .trim(),
+        "code 0"
+    );
+    assert!(
+        run.join("iter_0/train/offline00/policy.onnx").is_file() || run.join("best").is_dir(),
+        "{t}"
+    );
+    let left: serde_json::Value = serde_json::from_slice(&std::fs::read(&ledger).unwrap()).unwrap();
+    assert_eq!(left["jobs"].as_array().unwrap().len(), 0, "{left}");
 }
