@@ -698,19 +698,23 @@ impl Checker {
     }
 }
 
-/// Why a term's signature is not `fn name(s: &State) -> f32`, if it is not.
-fn signature_problem(sig: &syn::Signature) -> Option<&'static str> {
+/// Why a term's signature is not `fn name(s: &State) -> f32`, if it is not: what it must be and
+/// what this one is.
+fn signature_problem(sig: &syn::Signature) -> Option<String> {
     if sig.constness.is_some() || sig.asyncness.is_some() {
-        return Some("no const or async");
+        return Some("it must not be `const` or `async`".into());
     }
     if !sig.generics.params.is_empty() || sig.generics.where_clause.is_some() {
-        return Some("no generics");
+        return Some("it must not be generic".into());
     }
     if sig.variadic.is_some() || sig.inputs.len() != 1 {
-        return Some("exactly one argument");
+        return Some(format!(
+            "it must take exactly one argument; this one takes {}",
+            sig.inputs.len()
+        ));
     }
     let Some(syn::FnArg::Typed(arg)) = sig.inputs.first() else {
-        return Some("a plain argument, not self");
+        return Some("its argument must be `s: &State`, not `self`".into());
     };
     let is_state = match &*arg.ty {
         syn::Type::Reference(r) if r.mutability.is_none() && r.lifetime.is_none() => {
@@ -720,14 +724,31 @@ fn signature_problem(sig: &syn::Signature) -> Option<&'static str> {
         _ => false,
     };
     if !is_state {
-        return Some("the argument is `&State`");
+        return Some(format!(
+            "its argument must be `&State`; this one is `{}`",
+            compact(&arg.ty.to_token_stream().to_string())
+        ));
     }
-    let returns_f32 = matches!(&sig.output, syn::ReturnType::Type(_, t)
-        if matches!(&**t, syn::Type::Path(p) if p.qself.is_none() && p.path.is_ident("f32")));
-    if !returns_f32 {
-        return Some("it returns `f32`");
+    match &sig.output {
+        syn::ReturnType::Type(_, t) if matches!(&**t, syn::Type::Path(p) if p.qself.is_none() && p.path.is_ident("f32")) => {
+            None
+        }
+        syn::ReturnType::Type(_, t) => Some(format!(
+            "it must return `f32`; this one returns `{}`",
+            compact(&t.to_token_stream().to_string())
+        )),
+        syn::ReturnType::Default => Some("it must return `f32`; this one returns nothing".into()),
     }
-    None
+}
+
+/// A type as a person writes it (token streams print `& mut T`, `a :: B`, `Vec < f32 >`).
+fn compact(tokens: &str) -> String {
+    tokens
+        .replace("& ", "&")
+        .replace(" :: ", "::")
+        .replace(" < ", "<")
+        .replace(" >", ">")
+        .replace(" ,", ",")
 }
 
 fn path_segments(path: &syn::Path) -> Vec<String> {

@@ -386,15 +386,22 @@ impl SlurmScheduler {
         let mut i = 0;
         while i < self.active.len() {
             let t = &mut self.active[i];
-            if let Some(info) = seen.get(&t.slurm).filter(|j| j.is_active()) {
+            // Not listed as queued or running: ask scontrol before taking it as ended (squeue
+            // can leave a job out, e.g. when another id of the list is one Slurm forgot).
+            let info = match seen.get(&t.slurm).filter(|j| j.is_active()) {
+                Some(info) => Some(info.clone()),
+                None => scontrol(t.slurm).filter(JobInfo::is_active),
+            };
+            if let Some(info) = info {
                 if !info.is_pending() && t.seen_running.is_none() {
                     t.seen_running = Some(Instant::now());
                 }
-                t.info = Some(info.clone());
+                let (pending, run_time) = (info.is_pending(), info.run_time);
+                t.info = Some(info);
                 // The loop's own limit, exact (Slurm enforces whole minutes, late).
                 if let Some(limit) = t.job.time_limit
-                    && !info.is_pending()
-                    && info.run_time > limit
+                    && !pending
+                    && run_time > limit
                     && t.timed_out.is_none()
                 {
                     t.timed_out = Some(limit);

@@ -1,6 +1,6 @@
 // expect: signature
 // why: Takes the time step as a second argument.
-// expect-text: exactly one argument
+// expect-text: it must take exactly one argument; this one takes
 use anybipe_state::State;
 
 pub fn speed(s: &State, dt: f32) -> f32 {

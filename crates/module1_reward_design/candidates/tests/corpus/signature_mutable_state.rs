@@ -1,6 +1,6 @@
 // expect: signature
 // why: Takes the state mutably.
-// expect-text: the argument is `&State`
+// expect-text: its argument must be `&State`; this one is `&mut State`
 use anybipe_state::State;
 
 pub fn reset(s: &mut State) -> f32 {

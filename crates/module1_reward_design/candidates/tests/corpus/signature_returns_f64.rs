@@ -1,6 +1,6 @@
 // expect: signature
 // why: Returns f64.
-// expect-text: it returns `f32`
+// expect-text: it must return `f32`; this one returns `f64`
 use anybipe_state::State;
 
 pub fn speed(s: &State) -> f64 {
