@@ -75,6 +75,15 @@ pub fn check(task: &Path) -> Result<()> {
         env.task().env.decimation,
         env.task().env.sim_dt
     );
+    if env.task().env.sim_dt > r.model_timestep * (1.0 + 1e-9) {
+        println!(
+            "warning: the task's `env.sim_dt` {} s is larger than the model's own timestep {} s ({}); a model made for a smaller step can go non-finite at a larger one: set `sim_dt = {}` (and `decimation` for the policy rate) unless you know it holds",
+            env.task().env.sim_dt,
+            r.model_timestep,
+            r.robot.path.display(),
+            r.model_timestep
+        );
+    }
     println!(
         "terrain: {}",
         if env.terrain().is_grid() {

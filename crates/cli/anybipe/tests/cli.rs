@@ -47,6 +47,42 @@ fn check_prints_the_resolved_robot() {
         t.contains("robot h1 (10 actuated joints") && t.contains("policy observation: 41 entries"),
         "{t}"
     );
+    assert!(
+        !t.contains("warning"),
+        "the shipped task matches its model's step: {t}"
+    );
+    // A model made for a smaller physics step than the task's: check warns and says what to set.
+    let dir = tmp("cli_check_timestep");
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = Path::new(&dir).join("robot.toml");
+    std::fs::copy(repo().join("robots/pointfoot/robot.toml"), &robot).unwrap();
+    let xml = std::fs::read_to_string(repo().join("robots/pointfoot/pointfoot.xml")).unwrap();
+    assert!(xml.contains("timestep=\"0.005\""));
+    std::fs::write(
+        Path::new(&dir).join("pointfoot.xml"),
+        xml.replace("timestep=\"0.005\"", "timestep=\"0.0005\""),
+    )
+    .unwrap();
+    let task = Path::new(&dir).join("task.toml");
+    std::fs::write(
+        &task,
+        pointfoot_task_with().replace(
+            &repo()
+                .join("robots/pointfoot/robot.toml")
+                .display()
+                .to_string(),
+            &robot.display().to_string(),
+        ),
+    )
+    .unwrap();
+    let o = anybipe(&["check", task.to_str().unwrap()]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("warning: the task's `env.sim_dt` 0.005 s is larger than the model's own timestep 0.0005 s")
+            && t.contains("set `sim_dt = 0.0005`"),
+        "{t}"
+    );
 }
 
 #[test]

@@ -50,6 +50,9 @@ pub struct RobotModel {
     /// Total robot mass (kg) of the unrandomised model.
     pub total_mass: f64,
     pub action_scale: f64,
+    /// The model file's own physics step (s), which the task's `sim_dt` replaced: a model made
+    /// for a smaller step (stiff springs, closed loops) can blow up at a larger one.
+    pub model_timestep: f64,
 }
 
 fn model_error(path: &Path, message: impl std::fmt::Display) -> SimError {
@@ -230,8 +233,11 @@ impl RobotModel {
         }
         terrain.add_to_spec(&mut spec, task.terrain.friction);
         let mut model = spec.compile().map_err(|e| model_error(&model_path, e))?;
+        let own = model.opt().timestep;
         model.opt_mut().timestep = task.env.sim_dt;
-        Self::resolve(model, task, robot)
+        let mut built = Self::resolve(model, task, robot)?;
+        built.model_timestep = own;
+        Ok(built)
     }
 
     fn resolve(model: MjModel, task: &TaskConfig, robot: &RobotConfig) -> Result<Self> {
@@ -287,6 +293,7 @@ impl RobotModel {
             .map(|b| model.body_mass()[b])
             .sum();
         Ok(Self {
+            model_timestep: task.env.sim_dt,
             joints,
             base_body,
             base_qpos_adr: model.jnt_qposadr()[free] as usize,
