@@ -1159,8 +1159,10 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     );
 }
 
-#[test]
-fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_behind() {
+/// Starts the one-node Slurm cluster and writes, in a fresh folder `name`, a point-foot task whose
+/// one-iteration loop runs on it (`loop_keys` and `slurm_keys` added to `[loop]` and
+/// `[loop.slurm]`); returns the folder and the task file.
+fn slurm_task(name: &str, loop_keys: &str, slurm_keys: &str) -> (String, PathBuf) {
     let up = Command::new(repo().join("scripts/setup-slurm.sh"))
         .output()
         .unwrap();
@@ -1169,12 +1171,26 @@ fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_beh
         "Slurm could not be started: {}",
         text(&up)
     );
-    let dir = tmp("cli_run_slurm");
+    let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
     let task = Path::new(&dir).join("task.toml");
     let toml = pointfoot_task_with()
-        + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nk = 2\nc_bs = 0.5\ntrain_iterations = 4\nenvs = 8\n\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\nmax_jobs = 2\n\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
+        + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nenvs = 8\n"
+        + loop_keys
+        + "\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\n"
+        + slurm_keys
+        + "\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
     std::fs::write(&task, toml).unwrap();
+    (dir, task)
+}
+
+#[test]
+fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_behind() {
+    let (dir, task) = slurm_task(
+        "cli_run_slurm",
+        "k = 2\nc_bs = 0.5\ntrain_iterations = 4\n",
+        "max_jobs = 2\n",
+    );
     let out = format!("{dir}/run");
     let o = anybipe(&["run", task.to_str().unwrap(), "--out", out.as_str()]);
     let t = text(&o);
@@ -1221,21 +1237,12 @@ fn run_on_a_slurm_cluster_submits_every_stage_as_a_batch_job_and_leaves_none_beh
 
 #[test]
 fn resume_after_a_kill_9_on_slurm_adopts_the_running_training_instead_of_submitting_it_again() {
-    let up = Command::new(repo().join("scripts/setup-slurm.sh"))
-        .output()
-        .unwrap();
-    assert!(
-        up.status.success(),
-        "Slurm could not be started: {}",
-        text(&up)
-    );
-    let dir = tmp("cli_run_slurm_resume");
-    std::fs::create_dir_all(&dir).unwrap();
-    let task = Path::new(&dir).join("task.toml");
     // One candidate, trained long enough (tens of seconds) to be killed in the middle.
-    let toml = pointfoot_task_with()
-        + "\n[loop]\nscheduler = \"slurm\"\nreference_first = false\niterations = 1\nk = 1\nc_bs = 1.0\ntrain_iterations = 300\nsupervisor = \"fixed\"\nrungs = 1\nenvs = 8\n\n[loop.slurm]\npoll_s = 0.5\nmem_per_cpu_mb = 1024\n\n[twin]\nschedule = [{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }]\n";
-    std::fs::write(&task, toml).unwrap();
+    let (dir, task) = slurm_task(
+        "cli_run_slurm_resume",
+        "k = 1\nc_bs = 1.0\ntrain_iterations = 300\nsupervisor = \"fixed\"\nrungs = 1\n",
+        "",
+    );
     let out = format!("{dir}/run");
     let mut loop_ = Command::new(env!("CARGO_BIN_EXE_anybipe"))
         .args(["run", task.to_str().unwrap(), "--out", &out])

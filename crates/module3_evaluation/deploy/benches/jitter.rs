@@ -11,9 +11,10 @@ mod common;
 use common::standin;
 use common::{Setup, root, setup};
 
+use anybipe_deploy::runtime::Spread;
 use anybipe_deploy::sim::{SimRobot, StartPose};
 use anybipe_deploy::unitree::robot::{UnitreeConfig, UnitreeRobot};
-use anybipe_deploy::{Commands, DeployConfig, DeployOptions, DeployReport, Robot, deploy};
+use anybipe_deploy::{DeployConfig, DeployReport, Robot};
 use anybipe_policy::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
 use std::path::{Path, PathBuf};
 
@@ -43,6 +44,7 @@ fn actor(s: &Setup, dir: &Path) -> OnnxPolicy {
     OnnxPolicy::load(&path).unwrap()
 }
 
+/// A short deployment that the supervisor must not stop.
 fn run(
     s: &Setup,
     policy: &OnnxPolicy,
@@ -56,21 +58,9 @@ fn run(
         wait_s: 15.0,
         ..DeployConfig::default()
     };
-    let opts = DeployOptions {
-        duration_s: seconds,
-        commands: Commands::Schedule(s.twin.schedule_or([0.5, 0.0, 0.0])),
-        log,
-        stop_file: None,
-        estimator_alpha: s.twin.estimator_alpha,
-    };
-    let r = deploy(&s.task, &s.model, policy, robot, &cfg, &opts).expect("the deployment runs");
+    let r = common::run(s, policy, robot, &cfg, seconds, [0.5, 0.0, 0.0], log);
     assert!(r.fault.is_none(), "the run was stopped: {:?}", r.fault);
     r
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn main() {
@@ -150,7 +140,7 @@ fn main() {
     );
     for (name, rs) in &rows {
         let period = rs[0].period_s;
-        let m = |f: &dyn Fn(&DeployReport) -> f64| median(rs.iter().map(f).collect());
+        let m = |f: &dyn Fn(&DeployReport) -> f64| Spread::of(rs.iter().map(f).collect()).median;
         let (jm, jp, jx) = (
             m(&|r| r.jitter.median),
             m(&|r| r.jitter.p99),

@@ -41,14 +41,15 @@ fn run(
     seconds: f64,
     dir: &Path,
 ) -> DeployReport {
-    let opts = DeployOptions {
-        duration_s: seconds,
-        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([1.0, 0.0, 0.0])),
-        log: dir.join("run.mcap"),
-        stop_file: Some(dir.join("STOP")),
-        estimator_alpha: s.twin.estimator_alpha,
-    };
-    deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
+    common::run(
+        s,
+        policy,
+        robot,
+        cfg,
+        seconds,
+        [1.0, 0.0, 0.0],
+        dir.join("run.mcap"),
+    )
 }
 
 fn fixture_policy() -> OnnxPolicy {

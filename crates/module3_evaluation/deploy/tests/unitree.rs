@@ -12,7 +12,7 @@ use anybipe_deploy::unitree::dds::Link;
 use anybipe_deploy::unitree::msgs::{GO_LOW_CMD, GO_LOW_STATE, go};
 use anybipe_deploy::unitree::robot::{UnitreeConfig, UnitreeRobot};
 use anybipe_deploy::unitree::wire::{crc32, to_cdr};
-use anybipe_deploy::{DeployConfig, DeployOptions, DeployReport, Fault, Mode, deploy};
+use anybipe_deploy::{DeployConfig, DeployReport, Fault, Mode};
 use anybipe_eval::evaluation::Assessor;
 use anybipe_eval::tracker::{EventKind, Log};
 use anybipe_policy::{OnnxPolicy, export_linear};
@@ -61,14 +61,15 @@ fn run(
     seconds: f64,
     dir: &Path,
 ) -> DeployReport {
-    let opts = DeployOptions {
-        duration_s: seconds,
-        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([0.0, 0.0, 0.0])),
-        log: dir.join("run.mcap"),
-        stop_file: None,
-        estimator_alpha: s.twin.estimator_alpha,
-    };
-    deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
+    common::run(
+        s,
+        policy,
+        robot,
+        cfg,
+        seconds,
+        [0.0, 0.0, 0.0],
+        dir.join("run.mcap"),
+    )
 }
 
 #[test]
@@ -229,15 +230,16 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
     let dir = out("nan");
     let standin = StandIn::start("robots/h1/robot.toml", 47, 30.0, &[], &dir);
     let mut r = robot(&s, 47);
-    let opts_schedule = DeployOptions {
-        duration_s: 4.0,
-        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([1.0, 0.0, 0.0])),
-        log: dir.join("run.mcap"),
-        stop_file: None,
-        estimator_alpha: s.twin.estimator_alpha,
-    };
     let policy = common::nan_policy(&s.task, &s.model, &dir);
-    let rep = deploy(&s.task, &s.model, &policy, &mut r, &quick(), &opts_schedule).unwrap();
+    let rep = common::run(
+        &s,
+        &policy,
+        &mut r,
+        &quick(),
+        4.0,
+        [1.0, 0.0, 0.0],
+        dir.join("run.mcap"),
+    );
     drop(r);
     let seen = standin.stop();
     assert!(

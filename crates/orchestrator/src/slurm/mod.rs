@@ -386,42 +386,43 @@ impl SlurmScheduler {
         let mut i = 0;
         while i < self.active.len() {
             let t = &mut self.active[i];
-            // Not listed as queued or running: ask scontrol before taking it as ended (squeue
-            // can leave a job out, e.g. when another id of the list is one Slurm forgot).
+            // Not listed as queued or running: scontrol says whether it ended (squeue can leave
+            // a job out, e.g. when another id of the list is one Slurm forgot), and how.
             let info = match seen.get(&t.slurm).filter(|j| j.is_active()) {
-                Some(info) => Some(info.clone()),
-                None => scontrol(t.slurm).filter(JobInfo::is_active),
+                Some(info) => info.clone(),
+                None => match scontrol(t.slurm) {
+                    Some(info) if info.is_active() => info,
+                    last => {
+                        let t = self.active.swap_remove(i);
+                        let done = self.collect(t, last);
+                        self.ended.push_back(done);
+                        continue;
+                    }
+                },
             };
-            if let Some(info) = info {
-                if !info.is_pending() && t.seen_running.is_none() {
-                    t.seen_running = Some(Instant::now());
-                }
-                let (pending, run_time) = (info.is_pending(), info.run_time);
-                t.info = Some(info);
-                // The loop's own limit, exact (Slurm enforces whole minutes, late).
-                if let Some(limit) = t.job.time_limit
-                    && !pending
-                    && run_time > limit
-                    && t.timed_out.is_none()
-                {
-                    t.timed_out = Some(limit);
-                    let _ = slurm("scancel", &[t.slurm.to_string()]);
-                }
-                i += 1;
-                continue;
+            if !info.is_pending() && t.seen_running.is_none() {
+                t.seen_running = Some(Instant::now());
             }
-            let t = self.active.swap_remove(i);
-            let done = self.collect(t);
-            self.ended.push_back(done);
+            // The loop's own limit, exact (Slurm enforces whole minutes, late).
+            if let Some(limit) = t.job.time_limit
+                && !info.is_pending()
+                && info.run_time > limit
+                && t.timed_out.is_none()
+            {
+                t.timed_out = Some(limit);
+                let _ = slurm("scancel", &[t.slurm.to_string()]);
+            }
+            t.info = Some(info);
+            i += 1;
         }
     }
 
-    /// How a job that left the queue ended.
-    fn collect(&mut self, t: Tracked) -> Done {
+    /// How a job that left the queue ended, from `info` (scontrol's last word on it; None:
+    /// Slurm no longer knows it) and its own exit status file.
+    fn collect(&mut self, t: Tracked, info: Option<JobInfo>) -> Done {
         let own = std::fs::read_to_string(t.job.log_dir.join(EXIT_FILE))
             .ok()
             .and_then(|s| state::parse_exit_file(&s));
-        let info = scontrol(t.slurm);
         let outcome = match (&info, t.timed_out) {
             (_, Some(limit)) => Outcome::TimedOut { limit },
             (Some(i), None) => state::outcome(i, own, t.job.time_limit),

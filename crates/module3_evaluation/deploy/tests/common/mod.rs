@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 pub mod standin;
 
+use anybipe_deploy::{Commands, DeployConfig, DeployOptions, DeployReport, Robot, deploy};
 use anybipe_eval::TwinConfig;
 use anybipe_policy::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
@@ -32,6 +33,28 @@ pub fn setup(task: &str) -> Setup {
         model,
         twin,
     }
+}
+
+/// Deploys `policy` on `robot` for `seconds` under `cfg`, commanded by the task's twin schedule
+/// (or `track` where it has none), logging to `log`; a file `STOP` beside the log is an operator
+/// stop.
+pub fn run(
+    s: &Setup,
+    policy: &OnnxPolicy,
+    robot: &mut dyn Robot,
+    cfg: &DeployConfig,
+    seconds: f64,
+    track: [f64; 3],
+    log: PathBuf,
+) -> DeployReport {
+    let opts = DeployOptions {
+        duration_s: seconds,
+        commands: Commands::Schedule(s.twin.schedule_or(track)),
+        stop_file: log.parent().map(|d| d.join("STOP")),
+        log,
+        estimator_alpha: s.twin.estimator_alpha,
+    };
+    deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
 }
 
 /// A policy of the task's layout whose normaliser divides by the smallest f32: gravity's z and
