@@ -117,6 +117,15 @@ pub struct LoopConfig {
     /// `[loop.slurm]`: the cluster's settings.
     #[serde(default)]
     pub slurm: SlurmConfig,
+    /// Render a video of every twin-evaluated policy's flat-ground run for the report (a job
+    /// of its own after the evaluation; needs ffmpeg and an offscreen OpenGL, and a failure
+    /// costs the report the video only).
+    #[serde(default = "default_true")]
+    pub videos: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// Where stage jobs run.
@@ -223,6 +232,7 @@ impl Preset {
                 deploy_hook: String::new(),
                 scheduler: SchedulerKind::Local,
                 slurm: SlurmConfig::default(),
+                videos: true,
             },
             // The paper's settings; the rest (temperature 0.4, R_ref first, ...) as in quick.
             Preset::Paper => LoopConfig {

@@ -60,8 +60,43 @@ fn reward_for(
     Ok((reward, reads))
 }
 
+/// `anybipe eval --video`: the evaluation in a child process (which may load candidate code and
+/// then confines itself: no more programs may start in it), then, here, the flat-ground twin run
+/// rendered to `twin_flat.webm`.
+fn run_with_video(args: EvalArgs) -> Result<()> {
+    let mut plain = args.clone();
+    plain.video = false;
+    let exe = std::env::current_exe().context("finding the anybipe binary")?;
+    let status = std::process::Command::new(exe)
+        .args(anybipe_stages::Stage::Eval(plain).to_args())
+        .status()
+        .context("starting the evaluation")?;
+    if !status.success() {
+        bail!("the evaluation failed ({status}); no video");
+    }
+    if args.policy.is_none() {
+        println!("no twin run (no policy given): no video");
+        return Ok(());
+    }
+    let log = args.out.join("twin_flat.mcap");
+    if !log.is_file() {
+        bail!(
+            "--video shows the flat-ground twin run, and this evaluation has none ({} is missing: add `flat` to --terrains)",
+            log.display()
+        );
+    }
+    let video = args.out.join(anybipe_runfiles::video::TWIN_VIDEO_FILE);
+    let r = anybipe_stages::RenderArgs::new(log, args.task.clone(), Some(video.clone()));
+    let info = crate::render::render(&r)?;
+    println!("video: {}", crate::render::describe(&info, &video));
+    Ok(())
+}
+
 /// Runs `anybipe eval`.
 pub fn run(args: EvalArgs) -> Result<()> {
+    if args.video {
+        return run_with_video(args);
+    }
     if args.policy.is_none() && args.logs.is_empty() {
         bail!("nothing to evaluate: give a policy (ONNX) to run in the twin, or --log <run.mcap>");
     }

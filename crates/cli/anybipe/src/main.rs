@@ -5,6 +5,7 @@ mod eval;
 mod export;
 mod live;
 mod loading;
+mod render;
 mod report;
 mod reward;
 mod run;
@@ -46,6 +47,10 @@ enum Command {
     /// damping on any fault (stale state, NaN action, soft joint limit, tilt, operator stop);
     /// writes the state-tracker log that `anybipe eval --log` evaluates.
     Deploy(deploy::DeployArgs),
+    /// Render a state-tracker log (a twin run, a deployment, a real robot's log) to a WebM video:
+    /// the logged poses replayed in MuJoCo's offscreen renderer (software OpenGL is enough) and
+    /// encoded by ffmpeg, with a record of what it shows beside it.
+    Render(anybipe_stages::RenderArgs),
     /// The closed loop (paper Algorithm 1): N iterations of K candidates from the LLM (or the
     /// offline designer), trained in parallel worker processes under the supervisor, the top share
     /// evaluated in the twin with SA, the best safe policy as the next reference; resumable.
@@ -115,6 +120,7 @@ fn main() -> Result<()> {
         Command::Design(args) => design::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Deploy(args) => deploy::run(args),
+        Command::Render(args) => render::run(args),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
         Command::Worker { job } => std::process::exit(anybipe_candidates::worker::main(&job)),

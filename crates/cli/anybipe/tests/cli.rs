@@ -701,6 +701,111 @@ fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
 
 const WALK: &str = "crates/module3_evaluation/eval/tests/fixtures/pointfoot_walk.onnx";
 
+/// (seconds, width, height) of a video as ffprobe reads it back.
+fn probe_video(video: &Path) -> (f64, u32, u32) {
+    let o = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=width,height:format=duration"])
+        .args(["-of", "csv=p=0:s=x"])
+        .arg(video)
+        .output()
+        .expect("ffprobe (scripts/setup-video.sh installs ffmpeg)");
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let mut lines = out.lines();
+    let size: Vec<u32> = lines
+        .next()
+        .unwrap_or_default()
+        .split('x')
+        .filter_map(|v| v.trim().parse().ok())
+        .collect();
+    let seconds: f64 = lines
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .parse()
+        .unwrap_or(0.0);
+    assert_eq!(size.len(), 2, "ffprobe said: {out}");
+    (seconds, size[0], size[1])
+}
+
+#[test]
+fn eval_video_and_render_make_videos_of_a_twin_run() {
+    let out = tmp("cli_eval_video");
+    std::fs::create_dir_all(&out).unwrap();
+    let clean = format!("{CORPUS}/runnable_clean.rs");
+    // The mild twin the fixture walks in, for 12 s.
+    let task = Path::new(&out).join("task.toml");
+    let mild = std::fs::read_to_string(
+        repo().join("crates/module3_evaluation/eval/tests/fixtures/mild_twin.toml"),
+    )
+    .unwrap();
+    let schedule = "schedule = [{ duration_s = 12.0, command = [1.0, 0.0, 0.0] }]\n";
+    std::fs::write(&task, pointfoot_task_with() + "\n" + &mild + schedule).unwrap();
+    let task = task.to_str().unwrap();
+    // With a reward file: the evaluation loads candidate code in a child, the video is made here.
+    let o = anybipe(&[
+        "eval",
+        WALK,
+        "--task",
+        task,
+        "--reward",
+        clean.as_str(),
+        "--video",
+        "--out",
+        out.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("sandbox entered") && t.contains("verdict: "),
+        "{t}"
+    );
+    assert!(
+        t.contains("video: ") && t.contains("250 frames, 10.0 s at 25 fps, 480x360"),
+        "{t}"
+    );
+    let video = Path::new(&out).join("twin_flat.webm");
+    let (seconds, w, h) = probe_video(&video);
+    assert_eq!((w, h), (480, 360));
+    assert!((seconds - 10.0).abs() < 0.1, "{seconds}");
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(Path::new(&out).join("twin_flat.json")).unwrap())
+            .unwrap();
+    assert_eq!(record["base_pose"], "sim");
+    assert_eq!(record["commanded_vx"], 1.0);
+    assert!(record["tracked_vx"].as_f64().unwrap() > 0.5, "{record}");
+    // Any log, any span and size.
+    let log = format!("{out}/twin_flat.mcap");
+    let short = format!("{out}/middle.webm");
+    let o = anybipe(&[
+        "render",
+        log.as_str(),
+        "--task",
+        task,
+        "--start",
+        "5",
+        "--seconds",
+        "2",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--out",
+        short.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("50 frames, 2.0 s at 25 fps, 160x120"), "{t}");
+    assert_eq!(probe_video(Path::new(&short)).1, 160);
+    // A log that is not one is refused by name.
+    let o = anybipe(&["render", clean.as_str()]);
+    assert!(
+        !o.status.success() && text(&o).contains("runnable_clean.rs"),
+        "{}",
+        text(&o)
+    );
+}
+
 #[test]
 fn eval_runs_the_twin_with_a_compiled_reward_and_writes_table_2() {
     let out = tmp("cli_eval");
@@ -1052,9 +1157,81 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
         "<td>design</td>",
         "<td>train</td>",
         "<td>eval</td>",
+        "<td>render</td>",
         "<td>deploy</td>",
     ] {
         assert!(dom.contains(stage), "{stage} missing from the costs");
+    }
+    // Videos: one per evaluated policy (R_ref and every candidate of the top share), the shown
+    // policy's at the top, all referenced relatively from the run folder.
+    let evaluated = m["iterations"][0]["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["light"].is_string())
+        .count();
+    let srcs: Vec<String> = dom
+        .split("<video src=\"")
+        .skip(1)
+        .map(|s| s.split('"').next().unwrap().to_string())
+        .collect();
+    assert!(
+        dom.contains("id=\"best-video\"") && dom.contains("id=\"videos\""),
+        "{dom}"
+    );
+    assert_eq!(srcs.len(), 1 + 1 + evaluated, "{srcs:?}");
+    assert!(
+        srcs.iter()
+            .all(|s| !s.starts_with('/') && s.ends_with("twin_flat.webm"))
+    );
+    assert!(
+        srcs.contains(&"reference/eval_4/twin_flat.webm".to_string()),
+        "{srcs:?}"
+    );
+    // Chromium decodes each: a page beside the report loads them and writes what it read back.
+    let probe = Path::new(&out).join("probe.html");
+    let list = srcs
+        .iter()
+        .map(|s| format!("\"{s}\""))
+        .collect::<Vec<_>>()
+        .join(",");
+    std::fs::write(
+        &probe,
+        format!(
+            "<!DOCTYPE html><html><body><div id=\"out\"></div><script>\
+             for (const s of [{list}]) {{ const v = document.createElement('video'); v.muted = true; v.preload = 'auto';\
+             const say = (c, t) => {{ const p = document.createElement('p'); p.className = c; p.textContent = t; document.getElementById('out').appendChild(p); }};\
+             v.addEventListener('loadeddata', () => say('decoded', s + ' ' + v.duration.toFixed(2) + ' ' + v.videoWidth + 'x' + v.videoHeight));\
+             v.addEventListener('error', () => say('failed', s));\
+             v.src = s; document.body.appendChild(v); }}</script></body></html>"
+        ),
+    )
+    .unwrap();
+    let read = Command::new(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            &format!("file://{}", probe.display()),
+        ])
+        .output()
+        .unwrap();
+    let read = String::from_utf8_lossy(&read.stdout).to_string();
+    let decoded: Vec<&str> = read
+        .split("<p class=\"decoded\">")
+        .skip(1)
+        .map(|s| s.split('<').next().unwrap())
+        .collect();
+    assert_eq!(
+        decoded.len(),
+        srcs.len(),
+        "decoded: {decoded:?}; page: {read}"
+    );
+    for d in decoded {
+        // A 0.2 s twin run at 25 fps, 480x360.
+        assert!(d.ends_with(" 0.20 480x360"), "{d}");
     }
 }
 

@@ -8,6 +8,7 @@ pub mod checkpoints;
 pub mod evaluation;
 pub mod ledger;
 pub mod round;
+pub mod video;
 
 pub use atomic::{RunFileError, commit_atomic, read_json, write_atomic, write_json};
 use serde::{Deserialize, Serialize};

@@ -194,6 +194,10 @@ pub struct EvalArgs {
     /// Replace an evaluation already in --out (otherwise it is kept and the command refuses).
     #[arg(long)]
     pub overwrite: bool,
+    /// Also render the flat-ground twin run to a video (twin_flat.webm, first 10 s, with its
+    /// record twin_flat.json); needs ffmpeg and an offscreen OpenGL (scripts/setup-video.sh).
+    #[arg(long, conflicts_with = "sweep")]
+    pub video: bool,
 }
 
 impl EvalArgs {
@@ -209,12 +213,63 @@ impl EvalArgs {
             out,
             sweep: false,
             overwrite: false,
+            video: false,
         }
     }
 
     /// Whether the process will load candidate code (a reward file, not `reference`).
     pub fn loads_candidate_code(&self) -> bool {
         self.reward.ends_with(".rs")
+    }
+}
+
+/// Arguments of `anybipe render`.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+pub struct RenderArgs {
+    /// The state-tracker log (MCAP) to replay: a twin run, a deployment, a real robot's log.
+    pub log: PathBuf,
+    /// The task the log belongs to (its robot, and for a twin log the twin's world).
+    #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
+    pub task: PathBuf,
+    /// The video (WebM); default: the log's path with `.webm`. Its record goes beside it (`.json`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Frame width and height (pixels, even).
+    #[arg(long, default_value_t = 480)]
+    pub width: u32,
+    #[arg(long, default_value_t = 360)]
+    pub height: u32,
+    /// Frames per second.
+    #[arg(long, default_value_t = 25.0)]
+    pub fps: f64,
+    /// Where in the log the video starts (s).
+    #[arg(long, default_value_t = 0.0)]
+    pub start: f64,
+    /// Longest length of the video (s of the log).
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+}
+
+impl RenderArgs {
+    /// A render of `log` into `out` with every other argument at its default.
+    pub fn new(log: PathBuf, task: PathBuf, out: Option<PathBuf>) -> Self {
+        Self {
+            log,
+            task,
+            out,
+            width: 480,
+            height: 360,
+            fps: 25.0,
+            start: 0.0,
+            seconds: 10.0,
+        }
+    }
+
+    /// The video file: `--out`, or the log's path with `.webm`.
+    pub fn video(&self) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| self.log.with_extension("webm"))
     }
 }
 
@@ -227,6 +282,8 @@ pub enum Stage {
     Design(DesignArgs),
     /// `anybipe eval`.
     Eval(EvalArgs),
+    /// `anybipe render`.
+    Render(RenderArgs),
 }
 
 /// Builds a command line flag by flag.
@@ -272,6 +329,7 @@ impl Stage {
             Stage::Train(_) => "train",
             Stage::Design(_) => "design",
             Stage::Eval(_) => "eval",
+            Stage::Render(_) => "render",
         }
     }
 
@@ -324,11 +382,23 @@ impl Stage {
                 l.path("out", &a.out);
                 l.switch("sweep", a.sweep);
                 l.switch("overwrite", a.overwrite);
+                l.switch("video", a.video);
                 // The positional last, after `--`: a path is never taken for a flag.
                 if let Some(p) = &a.policy {
                     l.0.push("--".into());
                     l.0.push(p.display().to_string());
                 }
+            }
+            Stage::Render(a) => {
+                l.path("task", &a.task);
+                l.some_path("out", a.out.as_ref());
+                l.value("width", a.width);
+                l.value("height", a.height);
+                l.value("fps", a.fps);
+                l.value("start", a.start);
+                l.value("seconds", a.seconds);
+                l.0.push("--".into());
+                l.0.push(a.log.display().to_string());
             }
         }
         l.0

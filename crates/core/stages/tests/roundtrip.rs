@@ -1,6 +1,6 @@
 //! Every stage's arguments survive the trip through the command line: what the loop builds is
 //! what the stage parses (property tests over the value space, and the loop's own shapes).
-use anybipe_stages::{DesignArgs, EvalArgs, Stage, TrainArgs};
+use anybipe_stages::{DesignArgs, EvalArgs, RenderArgs, Stage, TrainArgs};
 use clap::Parser;
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -146,12 +146,14 @@ fn eval() -> impl Strategy<Value = EvalArgs> {
             path(),
             any::<bool>(),
             any::<bool>(),
+            any::<bool>(),
         ),
     )
         .prop_map(
-            |((policy, task, reward, logs), (training, terrains, out, sweep, overwrite))| {
-                // clap's own rule: a sweep needs a policy and no logs.
+            |((policy, task, reward, logs), (training, terrains, out, sweep, overwrite, video))| {
+                // clap's own rules: a sweep needs a policy and no logs, and makes no video.
                 let sweep = sweep && policy.is_some() && logs.is_empty();
+                let video = video && !sweep;
                 EvalArgs {
                     policy,
                     task,
@@ -162,7 +164,30 @@ fn eval() -> impl Strategy<Value = EvalArgs> {
                     out,
                     sweep,
                     overwrite,
+                    video,
                 }
+            },
+        )
+}
+
+fn render() -> impl Strategy<Value = RenderArgs> {
+    (
+        path(),
+        path(),
+        proptest::option::of(path()),
+        (1u32..4096, 1u32..4096),
+        (0.1f64..240.0, 0.0f64..1e3, 0.1f64..1e3),
+    )
+        .prop_map(
+            |(log, task, out, (width, height), (fps, start, seconds))| RenderArgs {
+                log,
+                task,
+                out,
+                width,
+                height,
+                fps,
+                start,
+                seconds,
             },
         )
 }
@@ -183,6 +208,12 @@ proptest! {
     #[test]
     fn eval_arguments_parse_back(a in eval()) {
         let s = Stage::Eval(a);
+        prop_assert_eq!(parse(&s), s);
+    }
+
+    #[test]
+    fn render_arguments_parse_back(a in render()) {
+        let s = Stage::Render(a);
         prop_assert_eq!(parse(&s), s);
     }
 }
@@ -210,6 +241,8 @@ fn the_defaults_are_the_command_lines_defaults() {
         "runs/eval".into(),
     );
     assert_eq!(bare(&["eval"]), Stage::Eval(eval));
+    let render = RenderArgs::new("a.mcap".into(), "tasks/pointfoot_flat.toml".into(), None);
+    assert_eq!(bare(&["render", "a.mcap"]), Stage::Render(render));
 }
 
 #[test]

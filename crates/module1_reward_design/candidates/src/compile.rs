@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Version of the C ABI between the wrapper and the loader; bump on any change of the entry points.
-pub const ABI_VERSION: u32 = 1;
+pub const ABI_VERSION: u32 = 2;
 /// The compiled library's file name inside a candidate folder.
 pub const LIBRARY_FILE: &str = "libreward.so";
 /// Wall-clock limit of one rustc run (const evaluation can loop).
@@ -174,6 +174,7 @@ pub fn wrapper_source(terms: &[String]) -> String {
 use anybipe_state::State;
 use std::cell::RefCell;
 use std::panic::{{AssertUnwindSafe, catch_unwind}};
+use std::sync::atomic::{{AtomicI64, Ordering}};
 
 #[allow(dead_code, unused_imports)]
 #[path = "{CANDIDATE_FILE}"]
@@ -184,6 +185,15 @@ const TERMS: [fn(&State) -> f32; {n}] = [{fns}];
 
 thread_local! {{
     static PANIC: RefCell<String> = const {{ RefCell::new(String::new()) }};
+}}
+
+/// The term being evaluated (-1: none), so that a worker killed for its CPU time can say which.
+static CURRENT: AtomicI64 = AtomicI64::new(-1);
+
+/// Index of the term being evaluated now, or -1 (a plain atomic load: safe in a signal handler).
+#[unsafe(no_mangle)]
+pub extern "C" fn anybipe_reward_current_term() -> i64 {{
+    CURRENT.load(Ordering::Relaxed)
 }}
 
 #[unsafe(no_mangle)]
@@ -220,6 +230,7 @@ pub unsafe extern "C" fn anybipe_reward_evaluate(state: *const State, out: *mut 
     let out = unsafe {{ std::slice::from_raw_parts_mut(out, n) }};
     let mut failed = -1;
     for (i, (o, term)) in out.iter_mut().zip(TERMS.iter()).enumerate() {{
+        CURRENT.store(i as i64, Ordering::Relaxed);
         match catch_unwind(AssertUnwindSafe(|| term(state))) {{
             Ok(v) => *o = v,
             Err(_) => {{
@@ -230,6 +241,7 @@ pub unsafe extern "C" fn anybipe_reward_evaluate(state: *const State, out: *mut 
             }}
         }}
     }}
+    CURRENT.store(-1, Ordering::Relaxed);
     failed
 }}
 

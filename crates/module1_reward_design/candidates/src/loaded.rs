@@ -9,6 +9,8 @@ use std::sync::Mutex;
 
 type EvaluateFn = unsafe extern "C" fn(*const State, *mut f32, usize) -> i64;
 type LastPanicFn = unsafe extern "C" fn(*mut u8, usize) -> usize;
+/// The index of the term being evaluated now (-1: none); an atomic load, safe in a signal handler.
+pub type CurrentTermFn = extern "C" fn() -> i64;
 
 /// A term that panicked: which one and what it said (message includes `candidate.rs:line:col`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -25,6 +27,7 @@ pub struct LoadedReward {
     names: Vec<String>,
     evaluate: EvaluateFn,
     last_panic: LastPanicFn,
+    current_term: CurrentTermFn,
     panic: Mutex<Option<TermPanic>>,
     path: PathBuf,
     // Keeps the code mapped; dropped last.
@@ -81,10 +84,14 @@ impl LoadedReward {
             let last_panic: LastPanicFn = *lib
                 .get::<LastPanicFn>(b"anybipe_reward_last_panic")
                 .map_err(|e| fail(e.to_string()))?;
+            let current_term: CurrentTermFn = *lib
+                .get::<CurrentTermFn>(b"anybipe_reward_current_term")
+                .map_err(|e| fail(e.to_string()))?;
             Ok(Self {
                 names,
                 evaluate,
                 last_panic,
+                current_term,
                 panic: Mutex::new(None),
                 path: path.to_path_buf(),
                 _lib: lib,
@@ -95,6 +102,11 @@ impl LoadedReward {
     /// The first term panic seen, if any.
     pub fn first_panic(&self) -> Option<TermPanic> {
         self.panic.lock().map(|p| p.clone()).unwrap_or(None)
+    }
+
+    /// The library's "which term is running" entry point (valid while `self` lives).
+    pub fn current_term_fn(&self) -> CurrentTermFn {
+        self.current_term
     }
 
     /// The library's path.

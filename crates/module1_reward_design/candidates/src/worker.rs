@@ -10,7 +10,7 @@ use crate::loaded::LoadedReward;
 use crate::sandbox::{self, Policy};
 use crate::smoke::{SmokeReport, SmokeSettings, smoke_check};
 use anybipe_runfiles::write_atomic;
-use anybipe_sim::{LocomotionEnv, TaskConfig};
+use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -26,6 +26,32 @@ pub const LOG_FILE: &str = "worker.log";
 pub const EXIT_NO_SANDBOX: i32 = 3;
 /// Exit code of a worker that failed before running the candidate (bad job, env, library).
 pub const EXIT_SETUP: i32 = 2;
+/// Exit code of a worker that used up its CPU time (its SIGXCPU handler names the term first).
+pub const EXIT_CPU: i32 = 4;
+/// How the worker's stderr names the term that was running when its CPU time ran out.
+const CPU_MARK: &str = "anybipe worker: out of CPU time in term ";
+
+/// What the SIGXCPU handler reads: the library's "which term is running" and a ready message
+/// per term (a handler may not allocate or format).
+struct Watch {
+    current: crate::loaded::CurrentTermFn,
+    messages: Vec<Vec<u8>>,
+}
+
+static WATCH: std::sync::OnceLock<Watch> = std::sync::OnceLock::new();
+
+/// RLIMIT_CPU's soft limit raises SIGXCPU: say which term was running, then end.
+extern "C" fn on_cpu_limit(_: libc::c_int) {
+    if let Some(w) = WATCH.get()
+        && let Ok(i) = usize::try_from((w.current)())
+        && let Some(m) = w.messages.get(i)
+    {
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; `m` is a live, immutable buffer.
+        unsafe { libc::write(2, m.as_ptr().cast(), m.len()) };
+    }
+    // SAFETY: ends the process at once, as the default action of SIGXCPU would.
+    unsafe { libc::_exit(EXIT_CPU) };
+}
 
 /// What a worker is asked to do.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -75,6 +101,14 @@ pub fn run(job_path: &Path) -> Result<(), CandidateError> {
     // The task and robot files are read before the sandbox; after it, only the model's folder
     // (the env compiles the MJCF there) and the candidate's own folder.
     let (mut task, robot) = TaskConfig::load(&job.task)?;
+    // SAFETY: installs a handler that only reads initialised statics and makes two
+    // async-signal-safe calls.
+    unsafe {
+        libc::signal(
+            libc::SIGXCPU,
+            on_cpu_limit as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        )
+    };
     let proof = sandbox::enter(&Policy {
         writable: vec![job.dir.clone()],
         readable: vec![job.library.clone(), robot.model_dir()],
@@ -89,10 +123,22 @@ pub fn run(job_path: &Path) -> Result<(), CandidateError> {
     task.env.seed = job.smoke.seed;
     let mut env = LocomotionEnv::new(task, robot)?;
     let reward = LoadedReward::open(&job.library, &proof)?;
-    let report = smoke_check(std::sync::Arc::new(reward), &mut env, job.smoke);
+    let _ = WATCH.set(Watch {
+        current: reward.current_term_fn(),
+        messages: reward
+            .term_names()
+            .iter()
+            .map(|n| format!("{CPU_MARK}{n}\n").into_bytes())
+            .collect(),
+    });
+    // Kept loaded until the worker ends: the handler above calls into the library.
+    let reward = std::sync::Arc::new(reward);
+    let report = smoke_check(reward.clone(), &mut env, job.smoke);
     let json = serde_json::to_vec_pretty(&report).expect("report serialises");
     let out = job.dir.join(RESULT_FILE);
-    write_atomic(&out, &json).map_err(|e| CandidateError::io(&out, e))
+    let written = write_atomic(&out, &json).map_err(|e| CandidateError::io(&out, e));
+    std::mem::forget(reward);
+    written
 }
 
 /// Worker side, as a process: runs the job and turns the result into an exit code.
@@ -171,13 +217,26 @@ fn classify(end: &Finished, job: &Job, wall: Duration) -> WorkerOutcome {
                 wall.as_secs()
             ),
         )
-    } else if end.signal == Some(libc::SIGXCPU) || end.signal == Some(libc::SIGKILL) {
+    } else if end.code == Some(EXIT_CPU)
+        || end.signal == Some(libc::SIGXCPU)
+        || end.signal == Some(libc::SIGKILL)
+    {
+        let term = stderr
+            .lines()
+            .find_map(|l| l.strip_prefix(CPU_MARK))
+            .map(str::trim);
         (
             Category::Timeout,
-            format!(
-                "the worker used up its {} s of CPU time (an endless loop?)",
-                job.cpu_seconds
-            ),
+            match term {
+                Some(t) => format!(
+                    "term `{t}` was still running when the worker used up its {} s of CPU time (an endless loop in it?)",
+                    job.cpu_seconds
+                ),
+                None => format!(
+                    "the worker used up its {} s of CPU time (an endless loop?)",
+                    job.cpu_seconds
+                ),
+            },
         )
     } else if stderr.contains("has overflowed its stack") {
         (

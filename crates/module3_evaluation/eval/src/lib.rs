@@ -8,6 +8,7 @@ pub mod error;
 pub mod estimator;
 pub mod evaluation;
 pub mod feedback;
+pub mod foxglove;
 pub mod homomorphic;
 pub mod mapping;
 pub mod observe;

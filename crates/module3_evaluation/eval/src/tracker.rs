@@ -87,6 +87,10 @@ pub struct SimTruth {
     pub t: f64,
     /// Base position (m, world frame).
     pub base_pos: [f64; 3],
+    /// True base orientation (w, x, y, z), world from base, without the IMU's errors: what a
+    /// replay of the run shows (absent in logs written before it was added).
+    #[serde(default)]
+    pub base_quat: Option<[f64; 4]>,
     /// True base linear velocity (m/s, base frame).
     pub base_lin_vel: [f64; 3],
     /// Net contact force on each foot (N, world frame), in `Meta::feet` order.
@@ -215,8 +219,13 @@ impl Log {
             message: e.to_string(),
         };
         let mut by_topic: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+        let wanted = [META_TOPIC, STATE_TOPIC, EVENT_TOPIC, SIM_TOPIC];
         for message in mcap::MessageStream::new(&bytes).map_err(mcap_err)? {
             let message = message.map_err(mcap_err)?;
+            // Other channels (the 3-D view, a robot's own) are for people, not the evaluation.
+            if !wanted.contains(&message.channel.topic.as_str()) {
+                continue;
+            }
             by_topic
                 .entry(message.channel.topic.clone())
                 .or_default()
@@ -378,6 +387,7 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
                 "properties": {
                     "t": {"type": "number"},
                     "base_pos": vec3,
+                    "base_quat": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
                     "base_lin_vel": vec3,
                     "foot_forces": {"type": "array", "items": vec3},
                     "self_collisions": {"type": "integer", "minimum": 0}
@@ -391,7 +401,8 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
 /// half-written file under the final name).
 pub struct TrackerWriter {
     writer: mcap::Writer<BufWriter<std::fs::File>>,
-    channels: [u16; 4],
+    /// The four channels of [`schemas`], then the two of [`crate::foxglove::schemas`].
+    channels: [u16; 6],
     sequence: u32,
     tmp: PathBuf,
     path: PathBuf,
@@ -415,8 +426,9 @@ impl TrackerWriter {
         let tmp = path.with_extension("mcap.part");
         let file = std::fs::File::create(&tmp).map_err(io)?;
         let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(mcap_err)?;
-        let mut channels = [0u16; 4];
-        for (slot, (topic, name, schema)) in channels.iter_mut().zip(schemas()) {
+        let mut channels = [0u16; 6];
+        let all = schemas().into_iter().chain(crate::foxglove::schemas());
+        for (slot, (topic, name, schema)) in channels.iter_mut().zip(all) {
             let sid = writer
                 .add_schema(name, "jsonschema", schema.to_string().as_bytes())
                 .map_err(mcap_err)?;
@@ -464,6 +476,20 @@ impl TrackerWriter {
     /// Records the simulator's truth of a step.
     pub fn sim(&mut self, s: &SimTruth) -> Result<(), LogError> {
         self.put(3, s.t, &serde_json::to_vec(s).expect("truth serialises"))
+    }
+
+    /// Records the robot's geometry for a 3-D view (`foxglove.SceneUpdate`, once at the start).
+    pub fn scene(&mut self, scene: &serde_json::Value) -> Result<(), LogError> {
+        self.put(
+            5,
+            0.0,
+            &serde_json::to_vec(scene).expect("scene serialises"),
+        )
+    }
+
+    /// Records the body poses at `t` (`foxglove.FrameTransforms`).
+    pub fn transforms(&mut self, t: f64, tf: &serde_json::Value) -> Result<(), LogError> {
+        self.put(4, t, &serde_json::to_vec(tf).expect("transforms serialise"))
     }
 
     /// Writes what is buffered to the file (a crash then loses only what came after).

@@ -313,6 +313,8 @@ impl Twin<'_> {
             control_dt,
         };
         let mut log = TrackerWriter::create(&path, &meta)?;
+        let bodies = crate::foxglove::Bodies::new(&model, &robot);
+        log.scene(bodies.scene())?;
         log.event(&Event {
             t: 0.0,
             kind: EventKind::Start,
@@ -400,9 +402,12 @@ impl Twin<'_> {
                 foot_contacts: sensed.clone(),
                 foot_forces: cfg.foot_contact_sensors.then(|| foot_forces.clone()),
             })?;
+            // Body poses from the last physics step's kinematics (at most one step old).
+            log.transforms(t, &bodies.transforms(t, &data))?;
             log.sim(&SimTruth {
                 t,
                 base_pos,
+                base_quat: Some(quat_true),
                 base_lin_vel: true_lin,
                 foot_forces,
                 self_collisions,

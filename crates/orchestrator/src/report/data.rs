@@ -67,6 +67,20 @@ pub struct StageRow {
     pub job_s: f64,
 }
 
+/// A rendered video of an evaluated policy's twin run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoRow {
+    /// `iteration <i>: <candidate>` or `R_ref`.
+    pub label: String,
+    /// The iteration and candidate (None and `reference` for R_ref).
+    pub iteration: Option<usize>,
+    pub name: String,
+    /// The video's path relative to the run folder (where the page is), with `/`.
+    pub src: String,
+    /// Its record.
+    pub info: anybipe_runfiles::video::VideoInfo,
+}
+
 /// A second run of the same task to set beside this one (the supervisor's measured saving).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Comparison {
@@ -105,6 +119,9 @@ pub struct ReportData {
     pub table2: Option<String>,
     pub code: Option<String>,
     pub comparisons: Vec<Comparison>,
+    /// Videos of the evaluated policies (R_ref first), and which one is the shown policy's.
+    pub videos: Vec<VideoRow>,
+    pub shown_video: Option<usize>,
 }
 
 fn file_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
@@ -120,6 +137,57 @@ fn curve(dir: &Path) -> Vec<(i64, f32)> {
         .ok()
         .and_then(|mut s: Scalars| s.remove("Train/mean_success"))
         .unwrap_or_default()
+}
+
+/// The video of an evaluation folder `eval` (relative to the run folder `dir`), if one was made.
+fn video(
+    dir: &Path,
+    eval: &Path,
+    label: String,
+    iteration: Option<usize>,
+    name: &str,
+) -> Option<VideoRow> {
+    use anybipe_runfiles::video::{TWIN_VIDEO_FILE, VideoInfo, info_path};
+    let file = dir.join(eval).join(TWIN_VIDEO_FILE);
+    let info: VideoInfo = anybipe_runfiles::read_json(&info_path(&file)).ok()?;
+    if !file.is_file() {
+        return None;
+    }
+    let src = eval
+        .join(TWIN_VIDEO_FILE)
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/");
+    Some(VideoRow {
+        label,
+        iteration,
+        name: name.to_string(),
+        src,
+        info,
+    })
+}
+
+/// R_ref's last evaluation folder with a video (`reference/eval_<iteration>`), relative.
+fn reference_video(dir: &Path) -> Option<VideoRow> {
+    let mut evals: Vec<(usize, PathBuf)> = std::fs::read_dir(dir.join(REFERENCE_DIR))
+        .ok()?
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().to_string_lossy().into_owned();
+            let n = name.strip_prefix("eval_")?.parse().ok()?;
+            Some((n, Path::new(REFERENCE_DIR).join(name)))
+        })
+        .collect();
+    evals.sort();
+    evals.iter().rev().find_map(|(_, e)| {
+        video(
+            dir,
+            e,
+            "R_ref (human-engineered reward)".into(),
+            None,
+            "reference",
+        )
+    })
 }
 
 /// Tokens of an iteration's LLM ledger (`design/llm/ledger.json`).
@@ -259,6 +327,20 @@ impl ReportData {
             }
             None => (None, None),
         };
+        let mut videos: Vec<VideoRow> = reference_video(dir).into_iter().collect();
+        for it in &iterations {
+            let rel = iteration_dir(Path::new(""), it.index).join(EVAL_DIR);
+            for c in it.candidates.iter().filter(|c| c.record.evaluated()) {
+                let name = &c.record.name;
+                let label = format!("iteration {}: {name}", it.index);
+                videos.extend(video(dir, &rel.join(name), label, Some(it.index), name));
+            }
+        }
+        let shown_video = shown.as_ref().and_then(|(i, name, _)| {
+            videos
+                .iter()
+                .position(|v| v.iteration == Some(*i) && v.name == *name)
+        });
         let best_e = iterations
             .iter()
             .filter_map(|i| i.e_train_max_mean().map(|m| m.0))
@@ -282,6 +364,8 @@ impl ReportData {
             table2,
             code,
             comparisons: vec![],
+            videos,
+            shown_video,
         };
         data.comparisons.push(Comparison {
             label: format!("this run ({})", dir.display()),
@@ -320,6 +404,7 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
             crate::costs::QUEUE_STAGE,
             "train",
             "eval",
+            "render",
             "deploy",
         ] {
             // `None` is the reference's training, which belongs to no iteration.

@@ -1,5 +1,6 @@
-//! The report as one self-contained HTML page (inline CSS and SVG, no scripts, no fetches).
-use super::data::{CandidateRow, ReportData};
+//! The report as one HTML page (inline CSS and SVG, no scripts, no fetches) and the videos of
+//! the run folder it sits in, referenced relatively: the folder is what a person copies.
+use super::data::{CandidateRow, ReportData, VideoRow};
 use super::num;
 use super::svg::{escape, line_chart};
 use crate::manifest::CandidateRecord;
@@ -11,7 +12,47 @@ th{background:#f0f0f0}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .green{background:#2e8b3e}.yellow{background:#c9a400}.red{background:#c0392b}.none{background:#999}\
 pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;overflow:auto;font-size:12px}\
 .chart{display:block;margin:6px 0 14px}\
-#gait.walks{color:#2e8b3e;font-weight:bold}#gait.stands{color:#c0392b;font-weight:bold}";
+#gait.walks{color:#2e8b3e;font-weight:bold}#gait.stands{color:#c0392b;font-weight:bold}\
+.videos{display:flex;flex-wrap:wrap;gap:16px}figure{margin:0}figcaption{font-size:12px;max-width:480px}\
+.watch{display:flex;gap:16px;align-items:flex-start}";
+
+/// A video with what it shows: commanded against tracked forward velocity over its span.
+fn video_figure(v: &VideoRow, width: u32, id: &str) -> String {
+    let i = &v.info;
+    format!(
+        "<figure{id}><video src=\"{}\" width=\"{width}\" controls muted loop autoplay playsinline preload=\"auto\"></video><figcaption><b>{}</b>: twin, {}; first {:.0} s: command {:.2} m/s, tracked {:.2} m/s ({:.0} %)</figcaption></figure>",
+        escape(&v.src),
+        escape(&v.label),
+        escape(&i.source),
+        i.duration_s,
+        i.commanded_vx,
+        i.tracked_vx,
+        if i.commanded_vx.abs() > 1e-9 {
+            100.0 * i.tracked_vx / i.commanded_vx
+        } else {
+            0.0
+        },
+    )
+}
+
+/// The shown policy's video with its velocities in a table beside it.
+fn watch(v: &VideoRow, gait: Option<&anybipe_runfiles::evaluation::Gait>) -> String {
+    let i = &v.info;
+    let mut rows = format!(
+        "<tr><th></th><th>forward velocity</th></tr><tr><td>commanded (video's {:.0} s)</td><td class=\"num\">{:.2} m/s</td></tr><tr><td>tracked (video's {:.0} s)</td><td class=\"num\">{:.2} m/s</td></tr>",
+        i.duration_s, i.commanded_vx, i.duration_s, i.tracked_vx
+    );
+    if let Some(g) = gait {
+        rows.push_str(&format!(
+            "<tr><td colspan=\"2\">whole twin run: it {}</td></tr>",
+            escape(&g.describe())
+        ));
+    }
+    format!(
+        "<div class=\"watch\">{}<table id=\"best-velocity\">{rows}</table></div>",
+        video_figure(v, i.width.min(640), " id=\"best-video\"")
+    )
+}
 
 fn light_badge(c: &CandidateRecord) -> String {
     match (c.light, &c.evaluation_error) {
@@ -121,6 +162,9 @@ pub fn render_html(d: &ReportData) -> String {
         )),
         None => h.push_str("<p id=\"best\">No candidate was evaluated yet.</p>"),
     }
+    if let Some(k) = d.shown_video {
+        h.push_str(&watch(&d.videos[k], d.shown_gait.as_ref()));
+    }
 
     // Table 5.
     h.push_str("<h2>E_train per iteration (the paper's Table 5)</h2><table id=\"table5\"><tr><th>iteration</th><th>candidates from</th><th>SR before / after repair</th><th>E_train max (mean)</th><th>best by score</th><th>best passing SA</th></tr>");
@@ -152,6 +196,16 @@ pub fn render_html(d: &ReportData) -> String {
         }
     }
     h.push_str("</table>");
+
+    // One video per evaluated policy.
+    h.push_str("<h2>Videos of the evaluated policies</h2><div id=\"videos\" class=\"videos\">");
+    if d.videos.is_empty() {
+        h.push_str("<p>No videos: none was rendered (<code>[loop] videos</code>, ffmpeg and an offscreen OpenGL: <code>scripts/setup-video.sh</code>; the render jobs' logs say why).</p>");
+    }
+    for v in &d.videos {
+        h.push_str(&video_figure(v, 320, ""));
+    }
+    h.push_str("</div>");
 
     // Table 2.
     h.push_str("<h2>Table 2 of the policy shown</h2><div id=\"table2\">");

@@ -1,7 +1,9 @@
-//! `anybipe report`: one self-contained HTML page and a terminal summary of a run folder: the
-//! paper's Table 5 for the run (E_train per iteration against the human-engineered reward), SR,
-//! SA lights per candidate, the best policy's Table 2, training curves as inline SVG, the best
-//! reward's code, and the time and token cost of every stage. Everything is read from the files a
+//! `anybipe report`: one HTML page in the run folder and a terminal summary of it: the shown
+//! policy's video with its commanded and tracked velocity, the paper's Table 5 for the run
+//! (E_train per iteration against the human-engineered reward), SR, SA lights per candidate, a
+//! video per evaluated policy (referenced relatively: the folder is what a person copies), the
+//! best policy's Table 2, training curves as inline SVG, the best reward's code, and the time and
+//! token cost of every stage. Everything is read from the files a
 //! run leaves (manifest, costs, selection, TensorBoard events, evaluations, LLM ledgers), so a
 //! report can be made of a run that is still going or was interrupted.
 mod data;
@@ -9,7 +11,9 @@ mod html;
 mod svg;
 mod text;
 
-pub use data::{CandidateRow, Comparison, IterationRow, ReportData, ReportError, StageRow};
+pub use data::{
+    CandidateRow, Comparison, IterationRow, ReportData, ReportError, StageRow, VideoRow,
+};
 pub use html::render_html;
 pub use text::render_text;
 

@@ -80,5 +80,15 @@ pub fn render_text(d: &ReportData) -> String {
     if let Some(g) = &d.shown_gait {
         s.push_str(&format!("  it {}\n", g.describe()));
     }
+    if let Some(k) = d.shown_video {
+        let v = &d.videos[k];
+        s.push_str(&format!(
+            "  watch it: {} ({:.0} s; tracked {:.2} of {:.2} m/s)\n",
+            d.dir.join(&v.src).display(),
+            v.info.duration_s,
+            v.info.tracked_vx,
+            v.info.commanded_vx
+        ));
+    }
     s
 }

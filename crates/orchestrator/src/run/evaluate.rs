@@ -3,7 +3,8 @@
 use super::{Runner, Watched, iteration_dir, read_json, s};
 use crate::scheduler::Job;
 use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation, Light};
-use anybipe_stages::{EvalArgs, Stage};
+use anybipe_runfiles::video::{TWIN_VIDEO_FILE, info_path};
+use anybipe_stages::{EvalArgs, RenderArgs, Stage};
 use std::path::{Path, PathBuf};
 
 /// What the evaluation stage found for one candidate.
@@ -116,6 +117,36 @@ impl Runner<'_> {
         a.logs = logs.to_vec();
         a.overwrite = true;
         self.job(job, &Stage::Eval(a), 1, log_dir)
+    }
+
+    /// The video of an evaluated policy's flat-ground twin run (`<eval>/twin_flat.webm`) for the
+    /// report, in a job of its own (skipped when its record exists, or with `videos = false`).
+    /// A failure is told and costs the report that video only.
+    pub(super) fn render_video(&mut self, i: Option<usize>, name: &str, eval: &Path, logs: &Path) {
+        let log = eval.join("twin_flat.mcap");
+        let video = eval.join(TWIN_VIDEO_FILE);
+        if !self.cfg.videos || !log.is_file() || info_path(&video).is_file() {
+            return;
+        }
+        let args = RenderArgs::new(log, self.task.clone(), Some(video));
+        let job = self.job(&format!("render_{name}"), &Stage::Render(args), 1, logs);
+        let (outcome, stderr) = self.run_one(job, Watched::stage(i, "render", Some(name)));
+        if !outcome.is_success() {
+            let why = std::fs::read_to_string(&stderr)
+                .ok()
+                .and_then(|t| {
+                    t.lines()
+                        .rev()
+                        .find(|l| !l.trim().is_empty())
+                        .map(str::to_string)
+                })
+                .unwrap_or_default();
+            (self.observer).event(&format!(
+                "no video of {name}: the render job {} {why} (log: {})",
+                outcome.describe(),
+                stderr.display()
+            ));
+        }
     }
 
     /// Twin evaluation and SA of one selected candidate (skipped when its evaluation exists),

@@ -1,6 +1,6 @@
 // expect: timeout
 // why: A loop whose exit condition can never hold.
-// expect-text: CPU time
+// expect-text: term `settle` was still running when the worker used up its
 use anybipe_state::State;
 
 pub fn settle(s: &State) -> f32 {
