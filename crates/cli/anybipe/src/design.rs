@@ -139,12 +139,10 @@ fn trained_feedback(
     })
 }
 
-/// The robot's human-engineered reward R_ref, where the offline designer and `--reference-run`
-/// start from.
-fn reference_source(robot: &str) -> Result<&'static str> {
-    anybipe_rewards::reference::source_for_robot(robot).with_context(|| {
-        format!("robot `{robot}` has no reference reward (rewards/<robot>.rs) to start from")
-    })
+/// The robot's reference reward R_ref (its own or the generic one for its feet), where the
+/// offline designer and `--reference-run` start from.
+fn reference_source(robot: &anybipe_sim::RobotConfig) -> Result<&'static str> {
+    Ok(crate::loading::reference_reward(robot)?.1)
 }
 
 /// Runs `anybipe design`.
@@ -190,15 +188,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let env = LocomotionEnv::new(task.clone(), robot.clone())?;
     let task_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let templates = Templates::load(cfg.prompts.as_ref().map(|p| task_dir.join(p)).as_deref())?;
-    let reference = match anybipe_rewards::reference::source_for_robot(&robot.name) {
-        Some(src) => CodingReference::OwnRobot(src.to_string()),
-        None => CodingReference::OtherRobot(
-            "pointfoot".into(),
-            anybipe_rewards::reference::source_for_robot("pointfoot")
-                .unwrap_or_default()
-                .to_string(),
-        ),
-    };
+    let reference = CodingReference::OwnRobot(reference_source(&robot)?.to_string());
     let system = prompts::system_prompt(&templates, anybipe_candidates::GUIDE, &reference)?;
     let task_text = prompts::task_prompt(&templates, &task_context(&task, &env))?;
     let prompt_dir = args.out.join("prompts");
@@ -220,7 +210,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
             args.training_failures.as_deref(),
         )?),
         (None, _, _, Some(r)) => Some(trained_feedback(
-            reference_source(&robot.name)?.to_string(),
+            reference_source(&robot)?.to_string(),
             r,
             args.evaluation.as_deref(),
             Vec::new(),
@@ -287,7 +277,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
                     .as_deref()
                     .map(anybipe_llm::designer::Steering::from_feedback),
             ),
-            None => (reference_source(&robot.name)?.to_string(), None, None),
+            None => (reference_source(&robot)?.to_string(), None, None),
         };
         if let Some(st) = &steering {
             println!(

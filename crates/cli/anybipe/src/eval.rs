@@ -19,7 +19,7 @@ fn reward_for(
     robot: &anybipe_sim::RobotConfig,
 ) -> Result<(Arc<dyn RewardFn>, TermReads)> {
     if args.reward == "reference" {
-        let (r, src) = crate::loading::reference_reward(&robot.name)?;
+        let (r, src) = crate::loading::reference_reward(robot)?;
         let reads = anybipe_candidates::reads::fields_read(src)
             .context("the built-in reference reward does not parse")?;
         return Ok((Arc::new(r), reads));

@@ -9,17 +9,36 @@ use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The robot's human-engineered reward (`rewards/<robot>.rs`) and its source.
-pub fn reference_reward(robot: &str) -> Result<(anybipe_rewards::FnTerms, &'static str)> {
-    match (
-        anybipe_rewards::reference::for_robot(robot),
-        anybipe_rewards::reference::source_for_robot(robot),
+/// The robot's reference reward R_ref and its source: its own human-engineered one
+/// (`rewards/<robot>.rs`: pointfoot, h1, humanoid12), else the generic one for its feet (the robot
+/// file's `foot_shape`, or its feet's geoms: `rewards/generic_point.rs` or `generic_flat.rs`).
+pub fn reference_reward(
+    robot: &anybipe_sim::RobotConfig,
+) -> Result<(anybipe_rewards::FnTerms, &'static str)> {
+    use anybipe_rewards::reference::{self, Generic};
+    if let (Some(r), Some(src)) = (
+        reference::for_robot(&robot.name),
+        reference::source_for_robot(&robot.name),
     ) {
-        (Some(r), Some(src)) => Ok((r, src)),
-        _ => bail!(
-            "robot `{robot}` has no built-in reference reward (shipped: pointfoot, h1, humanoid12); give a reward file with --reward <file.rs>"
-        ),
+        return Ok((r, src));
     }
+    let shape = anybipe_sim::onboard::robot_foot_shape(robot).with_context(|| {
+        format!(
+            "robot `{}` has no reward of its own; choosing the generic one by its feet",
+            robot.name
+        )
+    })?;
+    let variant = match shape {
+        anybipe_sim::config::FootShape::Point => Generic::Point,
+        anybipe_sim::config::FootShape::Flat => Generic::Flat,
+    };
+    let (r, src, file) = reference::generic(variant);
+    println!(
+        "reward reference: robot `{}` has no reward of its own: the generic {}-foot reward ({file})",
+        robot.name,
+        shape.key()
+    );
+    Ok((r, src))
 }
 
 /// Compiles `source` (read from `src`) into `dir`, sandboxes this process (writable: `writable`;

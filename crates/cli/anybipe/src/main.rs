@@ -3,6 +3,7 @@ mod deploy;
 mod design;
 mod eval;
 mod export;
+mod init;
 mod live;
 mod loading;
 mod report;
@@ -25,6 +26,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Onboard a robot from its vendor's MJCF or URDF: infer joints, limits, base, feet, default
+    /// pose and upper-body locks, measure the standing height in MuJoCo, and write robot.toml and a
+    /// flat starter task; prints every guess and what to confirm.
+    Init(init::InitArgs),
     /// Simulate a task's robot under its PD stand controller (zero actions: hold the default pose),
     /// with the task's random pushes and domain randomisation, and print what happened.
     Sim(simulate::SimArgs),
@@ -103,6 +108,7 @@ fn main() -> Result<()> {
         })?;
     }
     match cli.command {
+        Command::Init(args) => init::run(args),
         Command::Sim(args) => simulate::run(args),
         Command::Train(args) => train::run(args),
         Command::Export(args) => export::run(args),

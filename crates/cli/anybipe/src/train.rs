@@ -16,7 +16,7 @@ fn reward_for(
     robot: &anybipe_sim::RobotConfig,
 ) -> Result<Arc<dyn RewardFn>> {
     match args.reward.as_str() {
-        "reference" => Ok(Arc::new(crate::loading::reference_reward(&robot.name)?.0)),
+        "reference" => Ok(Arc::new(crate::loading::reference_reward(robot)?.0)),
         path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task, robot),
         other => bail!("--reward {other}: give `reference` or a reward source file (*.rs)"),
     }

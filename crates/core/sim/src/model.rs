@@ -316,6 +316,16 @@ impl RobotModel {
     }
 }
 
+/// The physics step a model file sets for itself (`<option timestep>`; MuJoCo's 0.002 s when it
+/// sets none), read from the parsed file without compiling it.
+pub fn own_timestep(model_path: &Path) -> Result<f64> {
+    if !model_path.is_file() {
+        return Err(model_error(model_path, "the model file does not exist"));
+    }
+    let spec = MjSpec::from_xml(model_path).map_err(|e| model_error(model_path, e))?;
+    Ok(spec.option().timestep)
+}
+
 /// The actuator with a joint transmission on joint `j`, if any.
 fn find_actuator(model: &MjModel, j: usize) -> Option<usize> {
     (0..model.ffi().nu as usize).find(|&a| {

@@ -249,6 +249,8 @@ impl Terrain {
                     .with_size([0.0, 0.0, 0.05]);
                 g.set_name(GROUND_GEOM).expect("fresh name");
                 g.friction_mut()[0] = friction;
+                g.set_contype(ALL_CONTACT_BITS);
+                g.set_conaffinity(ALL_CONTACT_BITS);
             }
             TerrainKind::Grid => {
                 let (lo, hi) = self
@@ -273,10 +275,18 @@ impl Terrain {
                 g.set_name(GROUND_GEOM).expect("fresh name");
                 g.pos_mut().copy_from_slice(&[sx, sy, lo as f64]);
                 g.friction_mut()[0] = friction;
+                g.set_contype(ALL_CONTACT_BITS);
+                g.set_conaffinity(ALL_CONTACT_BITS);
             }
         }
     }
 }
+
+/// Every contact bit on the ground, as vendors' own floors do (Menagerie's Cassie: `conaffinity
+/// 15`): a robot whose legs use other bits than MuJoCo's default 1 (to keep its legs from touching
+/// each other) still stands on it. Geoms with no bits (visuals) still never touch it, and every
+/// shipped robot's collision geoms carry bit 1, so their contacts are the ones they always had.
+const ALL_CONTACT_BITS: i32 = i32::MAX;
 
 /// Heights of one tile, (cpt+1)^2 samples, row-major with rows along y.
 fn tile_heights(ty: TileType, d: f64, cpt: usize, h: f64, col: usize, rng: &mut Rng) -> Vec<f32> {

@@ -96,6 +96,73 @@ reward_file!(
     ]
 );
 
+reward_file!(
+    generic_flat,
+    "../../../../rewards/generic_flat.rs",
+    [
+        tracking_lin_vel,
+        tracking_ang_vel,
+        lin_vel_z,
+        ang_vel_xy,
+        orientation,
+        base_height,
+        torques,
+        dof_acc,
+        action_rate,
+        feet_air_time,
+        feet_slip,
+        stand_still,
+        dof_pos_limits,
+        torque_limits,
+        collision,
+    ]
+);
+
+reward_file!(
+    generic_point,
+    "../../../../rewards/generic_point.rs",
+    [
+        tracking_lin_vel,
+        tracking_ang_vel,
+        lin_vel_z,
+        ang_vel_xy,
+        orientation,
+        base_height,
+        torques,
+        dof_acc,
+        action_rate,
+        feet_air_time,
+        feet_slip,
+        single_stance,
+        dof_pos_limits,
+        torque_limits,
+        collision,
+    ]
+);
+
+/// Which generic reference reward a robot without its own gets (by its feet).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Generic {
+    /// `rewards/generic_point.rs`: keep stepping, one foot down.
+    Point,
+    /// `rewards/generic_flat.rs`: may stand still on the default pose.
+    Flat,
+}
+
+/// The generic reference reward of any robot (`rewards/generic_<variant>.rs`), its source and file.
+pub fn generic(variant: Generic) -> (FnTerms, &'static str, &'static str) {
+    match variant {
+        Generic::Point => {
+            let (r, src, _) = Reference::generic_point();
+            (r, src, "rewards/generic_point.rs")
+        }
+        Generic::Flat => {
+            let (r, src, _) = Reference::generic_flat();
+            (r, src, "rewards/generic_flat.rs")
+        }
+    }
+}
+
 /// The reference reward of a shipped robot, by robot name; `None` for robots without one.
 pub fn for_robot(robot: &str) -> Option<FnTerms> {
     match robot {
@@ -141,6 +208,46 @@ mod tests {
             );
             assert_eq!(source_for_robot(robot), Some(src), "{robot}");
             assert!(for_robot(robot).is_some(), "{robot}");
+        }
+        for (variant, (_, src, names)) in [
+            (Generic::Point, Reference::generic_point()),
+            (Generic::Flat, Reference::generic_flat()),
+        ] {
+            assert_eq!(
+                pub_fns(src),
+                names.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+                "{variant:?}"
+            );
+            assert_eq!(generic(variant).1, src);
+        }
+    }
+
+    #[test]
+    fn generic_rewards_fit_any_joint_count_and_reward_a_good_stand() {
+        for (variant, dof, feet) in [(Generic::Point, 6, 2), (Generic::Flat, 13, 2)] {
+            use anybipe_state::RewardFn;
+            let r = generic(variant).0;
+            let mut s = anybipe_state::State::sized(dof, feet, 3);
+            s.base_height = 0.9;
+            s.base_height_target = 0.9;
+            s.dof_pos_limits_lower = vec![-1.0; dof];
+            s.dof_pos_limits_upper = vec![1.0; dof];
+            s.feet_contact = vec![true, false];
+            let mut out = vec![0.0; r.term_names().len()];
+            r.evaluate(&s, &mut out);
+            let names = r.term_names();
+            let get = |out: &[f32], n: &str| out[names.iter().position(|x| x == n).unwrap()];
+            assert_eq!(get(&out, "tracking_lin_vel"), 1.0, "{variant:?}");
+            assert_eq!(get(&out, "base_height"), 0.0, "{variant:?}");
+            assert_eq!(get(&out, "dof_pos_limits"), 0.0, "{variant:?}");
+            // 10 cm low, a joint 0.1 rad past its soft limit, a knee on the ground.
+            s.base_height = 0.8;
+            s.dof_pos[0] = 1.0;
+            s.body_contact[1] = true;
+            r.evaluate(&s, &mut out);
+            assert!((get(&out, "base_height") + 0.1).abs() < 1e-5, "{variant:?}");
+            assert!((get(&out, "dof_pos_limits") + 1.0).abs() < 1e-4, "{variant:?}");
+            assert_eq!(get(&out, "collision"), -1.0, "{variant:?}");
         }
     }
 

@@ -2,7 +2,7 @@
 mod robot;
 mod task;
 
-pub use robot::{PerJoint, RobotConfig};
+pub use robot::{FootShape, PerJoint, RobotConfig};
 pub use task::*;
 
 use crate::error::{Result, SimError};

@@ -29,6 +29,26 @@ impl PerJoint {
     }
 }
 
+/// The kind of foot a robot stands on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FootShape {
+    /// One small contact per foot (a sphere): the robot cannot stand still.
+    Point,
+    /// A sole (box, mesh, several geoms): the robot can stand.
+    Flat,
+}
+
+impl FootShape {
+    /// The word the robot file uses.
+    pub fn key(self) -> &'static str {
+        match self {
+            FootShape::Point => "point",
+            FootShape::Flat => "flat",
+        }
+    }
+}
+
 /// The robot file as written (`robots/<name>/robot.toml`).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -70,6 +90,10 @@ pub struct RobotConfig {
     /// Joints present in the model but held at zero by equality constraints.
     #[serde(default)]
     pub locked_joints: Vec<String>,
+    /// Point or flat feet: picks the generic reference reward's variant; when absent, the feet's
+    /// collision geoms decide (`onboard::foot_shape_of`).
+    #[serde(default)]
+    pub foot_shape: Option<FootShape>,
     /// Where this robot file was read from (set by [`RobotConfig::load`]).
     /// How a Unitree robot's motors carry these joints (`anybipe deploy --robot unitree`),
     /// owned and checked by the deployment runtime (`anybipe-deploy`).

@@ -75,10 +75,21 @@ pub struct TaskConfig {
 pub struct EnvConfig {
     /// Number of environments stepped together.
     pub num_envs: usize,
-    /// Physics time step (s).
+    /// Physics time step (s), resolved by [`TaskConfig::load`]: the task's `sim_dt` when it sets
+    /// one, else the model file's own `<option timestep>` (a model tuned for a small step, like
+    /// Menagerie's Cassie at 0.5 ms, goes non-finite when a larger one is forced on it).
+    #[serde(skip)]
     pub sim_dt: f64,
-    /// Physics steps per policy step.
+    /// Physics steps per policy step, resolved by [`TaskConfig::load`]: the task's `decimation`
+    /// when it sets one, else the whole number of steps nearest to [`DEFAULT_POLICY_DT`].
+    #[serde(skip)]
     pub decimation: usize,
+    /// `sim_dt` as the task file wrote it (`None`: follow the model).
+    #[serde(rename = "sim_dt")]
+    pub written_sim_dt: Option<f64>,
+    /// `decimation` as the task file wrote it (`None`: derived from the policy period).
+    #[serde(rename = "decimation")]
+    pub written_decimation: Option<usize>,
     /// Episode length (s); an episode that reaches it ends by time-out, not failure.
     pub episode_length_s: f64,
     /// Worker threads for stepping; 0 means all cores.
@@ -99,6 +110,8 @@ impl Default for EnvConfig {
             num_envs: 256,
             sim_dt: 0.005,
             decimation: 4,
+            written_sim_dt: None,
+            written_decimation: None,
             episode_length_s: 20.0,
             threads: 0,
             seed: 1,
@@ -106,6 +119,35 @@ impl Default for EnvConfig {
             clip_observations: 100.0,
             only_positive_rewards: false,
         }
+    }
+}
+
+/// Policy period (s) a task gets when it sets no `decimation`: legged_gym's 50 Hz
+/// (`sim_dt` 0.005 x `decimation` 4), so a model with a smaller step keeps the same control rate.
+pub const DEFAULT_POLICY_DT: f64 = 0.02;
+
+impl EnvConfig {
+    /// Fills `sim_dt` and `decimation` from what the file wrote, the model's own timestep
+    /// `model_timestep` (asked only when the file wrote no `sim_dt`) and [`DEFAULT_POLICY_DT`].
+    pub fn resolve_step(&mut self, model_timestep: impl FnOnce() -> Result<f64>) -> Result<()> {
+        self.sim_dt = match self.written_sim_dt {
+            Some(dt) => dt,
+            None => model_timestep()?,
+        };
+        self.decimation = match self.written_decimation {
+            Some(d) => d,
+            None => decimation_for(self.sim_dt),
+        };
+        Ok(())
+    }
+}
+
+/// Physics steps per policy step that come nearest to [`DEFAULT_POLICY_DT`] at `sim_dt` (at least 1).
+pub fn decimation_for(sim_dt: f64) -> usize {
+    if sim_dt > 0.0 {
+        ((DEFAULT_POLICY_DT / sim_dt).round() as usize).max(1)
+    } else {
+        1
     }
 }
 
@@ -471,20 +513,24 @@ impl Default for TerrainConfig {
 impl TaskConfig {
     /// Reads and checks a task file and the robot file it names.
     pub fn load(path: &Path) -> Result<(Self, RobotConfig)> {
-        let mut cfg: TaskConfig = super::read_toml(path)?;
-        cfg.path = path.to_path_buf();
-        cfg.check()?;
-        let robot = RobotConfig::load(&cfg.robot_path())?;
-        Ok((cfg, robot))
+        let cfg: TaskConfig = super::read_toml(path)?;
+        cfg.finish(path)
     }
 
     /// Parses task text as if read from `path` (robot paths resolve against it).
     pub fn from_str(path: &Path, text: &str) -> Result<(Self, RobotConfig)> {
-        let mut cfg: TaskConfig = super::parse_toml(path, text)?;
-        cfg.path = path.to_path_buf();
-        cfg.check()?;
-        let robot = RobotConfig::load(&cfg.robot_path())?;
-        Ok((cfg, robot))
+        let cfg: TaskConfig = super::parse_toml(path, text)?;
+        cfg.finish(path)
+    }
+
+    /// Loads the robot file, resolves the physics step against the model and checks the task.
+    fn finish(mut self, path: &Path) -> Result<(Self, RobotConfig)> {
+        self.path = path.to_path_buf();
+        let robot = RobotConfig::load(&self.robot_path())?;
+        self.env
+            .resolve_step(|| crate::model::own_timestep(&robot.model_path()))?;
+        self.check()?;
+        Ok((self, robot))
     }
 
     /// The files an env of this task opens: the task and robot files and the model's folder
