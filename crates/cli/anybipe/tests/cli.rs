@@ -1344,7 +1344,11 @@ fn init_onboards_a_vendor_model_that_checks_and_trains_with_the_generic_reward()
     let task = out.join("biped_flat.toml");
     let o = anybipe(&["check", task.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("(10 physics steps of 0.0020 s)"), "{}", text(&o));
+    assert!(
+        text(&o).contains("(10 physics steps of 0.0020 s)"),
+        "{}",
+        text(&o)
+    );
     let run = dir.join("run");
     let o = anybipe(&[
         "train",

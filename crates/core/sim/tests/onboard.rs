@@ -59,7 +59,14 @@ fn a_biped_with_arms_gets_its_legs_feet_pose_locks_and_height() {
     let names: Vec<&str> = g.joints.iter().map(|j| j.name.as_str()).collect();
     assert_eq!(
         names,
-        ["l_hip_roll", "l_hip_pitch", "l_knee", "r_hip_roll", "r_hip_pitch", "r_knee"]
+        [
+            "l_hip_roll",
+            "l_hip_pitch",
+            "l_knee",
+            "r_hip_roll",
+            "r_hip_pitch",
+            "r_knee"
+        ]
     );
     assert_eq!(g.base_body, "pelvis");
     assert_eq!(g.feet, ["l_foot", "r_foot"]);
@@ -70,8 +77,10 @@ fn a_biped_with_arms_gets_its_legs_feet_pose_locks_and_height() {
     assert_eq!(g.pose_source, "keyframe `home`");
     let pose: Vec<f64> = g.joints.iter().map(|j| j.default).collect();
     assert_eq!(pose, [0.0, -0.3, 0.6, 0.0, -0.3, 0.6]);
-    let limits: Vec<(f64, TorqueSource)> =
-        g.joints[..3].iter().map(|j| (j.torque_limit, j.torque_source)).collect();
+    let limits: Vec<(f64, TorqueSource)> = g.joints[..3]
+        .iter()
+        .map(|j| (j.torque_limit, j.torque_source))
+        .collect();
     assert_eq!(
         limits,
         [
@@ -84,7 +93,11 @@ fn a_biped_with_arms_gets_its_legs_feet_pose_locks_and_height() {
     assert!(g.upper_bodies.starts_with(&["pelvis".to_string()]));
     assert!(g.leg_bodies.contains(&"l_shin".to_string()));
     // Geometric height 0.653 m; under PD the legs give a little.
-    assert!((g.geometric_height - 0.653).abs() < 0.005, "{}", g.geometric_height);
+    assert!(
+        (g.geometric_height - 0.653).abs() < 0.005,
+        "{}",
+        g.geometric_height
+    );
     let h = w.settle.height;
     assert!(h > 0.60 && h < 0.66, "settled at {h}");
     assert_eq!(w.settle.sim_dt, 0.002);
@@ -100,7 +113,10 @@ fn a_biped_with_arms_gets_its_legs_feet_pose_locks_and_height() {
     assert_eq!(w.task_file, out.join("testbot_flat.toml"));
     // The table says what it guessed.
     let table = onboard::summary(&w.guess, &w.settle);
-    assert!(table.contains("keyframe `home`") && table.contains("ctrlrange x gear"), "{table}");
+    assert!(
+        table.contains("keyframe `home`") && table.contains("ctrlrange x gear"),
+        "{table}"
+    );
 }
 
 #[test]
@@ -129,9 +145,17 @@ fn a_urdf_root_link_becomes_the_base_and_every_joint_a_motor() {
     assert_eq!(g.feet, ["left_foot", "right_foot"]);
     assert_eq!(g.foot_shape, FootShape::Point);
     assert!(g.pose_source.starts_with("qpos0"));
-    assert!(g.joints.iter().all(|j| j.torque_source == TorqueSource::Unlimited));
+    assert!(
+        g.joints
+            .iter()
+            .all(|j| j.torque_source == TorqueSource::Unlimited)
+    );
     // Straight legs: 0.06 + 0.5 + 0.03 m.
-    assert!((g.geometric_height - 0.59).abs() < 0.01, "{}", g.geometric_height);
+    assert!(
+        (g.geometric_height - 0.59).abs() < 0.01,
+        "{}",
+        g.geometric_height
+    );
     steps(&w.task_file);
 }
 
@@ -141,11 +165,17 @@ fn refused_inputs_name_the_file_and_the_reason() {
     let text = d.join("notes.txt");
     std::fs::write(&text, "hello").unwrap();
     let e = init(&text, &d.join("a")).unwrap_err().to_string();
-    assert!(e.contains("notes.txt") && e.contains("not a robot model"), "{e}");
+    assert!(
+        e.contains("notes.txt") && e.contains("not a robot model"),
+        "{e}"
+    );
     let bad = d.join("bad.xml");
     std::fs::write(&bad, "<mujoco><worldbody><body></mujoco>").unwrap();
     let e = init(&bad, &d.join("b")).unwrap_err().to_string();
-    assert!(e.contains("bad.xml") && e.contains("not a robot model"), "{e}");
+    assert!(
+        e.contains("bad.xml") && e.contains("not a robot model"),
+        "{e}"
+    );
     let xml = std::fs::read_to_string(fixture("onboard_biped.xml")).unwrap();
     let fixed = d.join("fixed.xml");
     let k = xml.find("<keyframe>").unwrap();
@@ -190,7 +220,10 @@ fn a_robot_files_feet_pick_the_generic_reward_variant() {
         assert_eq!(onboard::robot_foot_shape(&robot).unwrap(), FootShape::Flat);
     }
     let shipped = RobotConfig::load(&repo().join("robots/pointfoot/robot.toml")).unwrap();
-    assert_eq!(onboard::robot_foot_shape(&shipped).unwrap(), FootShape::Point);
+    assert_eq!(
+        onboard::robot_foot_shape(&shipped).unwrap(),
+        FootShape::Point
+    );
     let h1 = RobotConfig::load(&repo().join("robots/h1/robot.toml")).unwrap();
     assert_eq!(onboard::robot_foot_shape(&h1).unwrap(), FootShape::Flat);
 }

@@ -7,7 +7,12 @@ use common::{repo, scratch, task, write_task};
 
 #[test]
 fn every_shipped_task_keeps_its_5_ms_step_and_50_hz_policy() {
-    for name in ["pointfoot_flat", "pointfoot_rough", "h1_flat", "humanoid12_flat"] {
+    for name in [
+        "pointfoot_flat",
+        "pointfoot_rough",
+        "h1_flat",
+        "humanoid12_flat",
+    ] {
         let (t, _) = TaskConfig::load(&task(name)).unwrap();
         assert_eq!(t.env.sim_dt, 0.005, "{name}");
         assert_eq!(t.env.decimation, 4, "{name}");
@@ -45,8 +50,7 @@ fn a_task_without_sim_dt_takes_the_models_step_and_keeps_a_50_hz_policy() {
 fn what_the_task_writes_wins_and_decimation_follows_a_written_step() {
     let d = scratch("timestep_written");
     let robot = pointfoot_with_timestep(&d, "0.0005");
-    let (t, _) =
-        TaskConfig::load(&write_task(&d, &robot, "[env]\nsim_dt = 0.002\n")).unwrap();
+    let (t, _) = TaskConfig::load(&write_task(&d, &robot, "[env]\nsim_dt = 0.002\n")).unwrap();
     assert_eq!((t.env.sim_dt, t.env.decimation), (0.002, 10));
     let (t, _) = TaskConfig::load(&write_task(
         &d,

@@ -246,7 +246,10 @@ mod tests {
             s.body_contact[1] = true;
             r.evaluate(&s, &mut out);
             assert!((get(&out, "base_height") + 0.1).abs() < 1e-5, "{variant:?}");
-            assert!((get(&out, "dof_pos_limits") + 1.0).abs() < 1e-4, "{variant:?}");
+            assert!(
+                (get(&out, "dof_pos_limits") + 1.0).abs() < 1e-4,
+                "{variant:?}"
+            );
             assert_eq!(get(&out, "collision"), -1.0, "{variant:?}");
         }
     }

@@ -50,10 +50,7 @@ fn span(m: &MjModel, geoms: &[usize]) -> f64 {
             }
         }
     }
-    (0..2)
-        .map(|i| hi[i] - lo[i])
-        .fold(0.0, f64::max)
-        .max(0.0)
+    (0..2).map(|i| hi[i] - lo[i]).fold(0.0, f64::max).max(0.0)
 }
 
 /// The lowest world height of geom `g` (its bounding box turned into the world; exact for boxes
@@ -87,9 +84,13 @@ pub fn robot_foot_shape(robot: &crate::RobotConfig) -> crate::Result<FootShape> 
         .feet
         .iter()
         .map(|f| {
-            model
-                .name_to_id(MjtObjBase::mjOBJ_BODY, f)
-                .ok_or_else(|| crate::SimError::invalid(&robot.path, "feet", format!("no body `{f}` in {}", path.display())))
+            model.name_to_id(MjtObjBase::mjOBJ_BODY, f).ok_or_else(|| {
+                crate::SimError::invalid(
+                    &robot.path,
+                    "feet",
+                    format!("no body `{f}` in {}", path.display()),
+                )
+            })
         })
         .collect::<crate::Result<Vec<_>>>()?;
     Ok(foot_shape_of(&model, &feet))

@@ -145,11 +145,7 @@ pub fn init(options: &Options) -> Result<Written, OnboardError> {
         )
     };
     write_robot(guess.geometric_height)?;
-    write_new(
-        &task_file,
-        &task_toml(&options.name, &guess),
-        options.force,
-    )?;
+    write_new(&task_file, &task_toml(&options.name, &guess), options.force)?;
     let settled = settle::settle(&robot_file, &guess)?;
     write_robot(settled.height)?;
     Ok(Written {
@@ -178,7 +174,10 @@ mod tests {
 
     #[test]
     fn names_are_safe_file_and_toml_names() {
-        assert_eq!(default_name(Path::new("/x/Unitree-H1.v2.xml")), "unitree_h1_v2");
+        assert_eq!(
+            default_name(Path::new("/x/Unitree-H1.v2.xml")),
+            "unitree_h1_v2"
+        );
         assert_eq!(sanitize(""), "robot");
     }
 }

@@ -35,7 +35,11 @@ pub fn gains(torque_limit: f64) -> (f64, f64) {
 pub fn robot_toml(name: &str, model: &Path, g: &Guess, height: f64) -> String {
     let names: Vec<String> = g.joints.iter().map(|j| j.name.clone()).collect();
     let mut s = String::new();
-    let _ = writeln!(s, "# Written by `anybipe init` from {}: check every guess.", model.display());
+    let _ = writeln!(
+        s,
+        "# Written by `anybipe init` from {}: check every guess.",
+        model.display()
+    );
     let _ = writeln!(s, "name = \"{name}\"");
     let _ = writeln!(
         s,
@@ -46,33 +50,70 @@ pub fn robot_toml(name: &str, model: &Path, g: &Guess, height: f64) -> String {
     );
     let _ = writeln!(s, "model = \"{}\"", model.display());
     let _ = writeln!(s, "base_body = \"{}\"", g.base_body);
-    let _ = writeln!(s, "# Measured: base height after settling under PD at the default pose.");
+    let _ = writeln!(
+        s,
+        "# Measured: base height after settling under PD at the default pose."
+    );
     let _ = writeln!(s, "nominal_base_height = {}", round(height, 3));
     let _ = writeln!(s, "joints = {}", list_str(&names));
     let _ = writeln!(s, "# From {}.", g.pose_source);
-    let _ = writeln!(s, "default_pose = {}", list_num(g.joints.iter().map(|j| j.default)));
-    let _ = writeln!(s, "# Starting points: kp = {KP_PER_TORQUE} x torque limit, kd = kp / {KP_OVER_KD}.");
-    let _ = writeln!(s, "kp = {}", list_num(g.joints.iter().map(|j| gains(j.torque_limit).0)));
-    let _ = writeln!(s, "kd = {}", list_num(g.joints.iter().map(|j| gains(j.torque_limit).1)));
+    let _ = writeln!(
+        s,
+        "default_pose = {}",
+        list_num(g.joints.iter().map(|j| j.default))
+    );
+    let _ = writeln!(
+        s,
+        "# Starting points: kp = {KP_PER_TORQUE} x torque limit, kd = kp / {KP_OVER_KD}."
+    );
+    let _ = writeln!(
+        s,
+        "kp = {}",
+        list_num(g.joints.iter().map(|j| gains(j.torque_limit).0))
+    );
+    let _ = writeln!(
+        s,
+        "kd = {}",
+        list_num(g.joints.iter().map(|j| gains(j.torque_limit).1))
+    );
     let sources: Vec<&str> = g.joints.iter().map(|j| j.torque_source.label()).collect();
     let mut uniq = sources.clone();
     uniq.dedup();
     let _ = writeln!(s, "# From the model: {}.", uniq.join(", "));
-    let _ = writeln!(s, "torque_limits = {}", list_num(g.joints.iter().map(|j| j.torque_limit)));
+    let _ = writeln!(
+        s,
+        "torque_limits = {}",
+        list_num(g.joints.iter().map(|j| j.torque_limit))
+    );
     let _ = writeln!(s, "# Placeholder: the model has no velocity limits.");
-    let _ = writeln!(s, "velocity_limits = {}", list_num(g.joints.iter().map(|j| j.velocity_limit)));
+    let _ = writeln!(
+        s,
+        "velocity_limits = {}",
+        list_num(g.joints.iter().map(|j| j.velocity_limit))
+    );
     let _ = writeln!(s, "action_scale = 0.25");
     let _ = writeln!(s, "feet = {}", list_str(&g.feet));
     let _ = writeln!(s, "foot_shape = \"{}\"", g.foot_shape.key());
     let _ = writeln!(s, "terminate_contacts = {}", list_str(&g.upper_bodies));
     let _ = writeln!(s, "penalize_contacts = {}", list_str(&g.leg_bodies));
-    let _ = writeln!(s, "# Actuated joints off the legs, held at qpos0 for a legs-only task.");
+    let _ = writeln!(
+        s,
+        "# Actuated joints off the legs, held at qpos0 for a legs-only task."
+    );
     let _ = writeln!(s, "locked_joints = {}", list_str(&g.locked));
     if !g.passive.is_empty() {
-        let _ = writeln!(s, "# Left to MuJoCo (no actuator): {}", g.passive.join(", "));
+        let _ = writeln!(
+            s,
+            "# Left to MuJoCo (no actuator): {}",
+            g.passive.join(", ")
+        );
     }
     if !g.loops.is_empty() {
-        let _ = writeln!(s, "# Closed loops kept from the model: {}", g.loops.join(", "));
+        let _ = writeln!(
+            s,
+            "# Closed loops kept from the model: {}",
+            g.loops.join(", ")
+        );
     }
     s
 }
@@ -80,9 +121,15 @@ pub fn robot_toml(name: &str, model: &Path, g: &Guess, height: f64) -> String {
 /// The starter task `<name>_flat.toml`: flat ground, legged_gym's defaults, the model's own step.
 pub fn task_toml(name: &str, g: &Guess) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# Starter task written by `anybipe init`: flat ground, legged_gym defaults.");
+    let _ = writeln!(
+        s,
+        "# Starter task written by `anybipe init`: flat ground, legged_gym defaults."
+    );
     let _ = writeln!(s, "name = \"{name}_flat\"");
-    let _ = writeln!(s, "description = \"Walk on flat ground following commanded velocities, without falling.\"");
+    let _ = writeln!(
+        s,
+        "description = \"Walk on flat ground following commanded velocities, without falling.\""
+    );
     let _ = writeln!(s, "robot = \"robot.toml\"");
     let _ = writeln!(s);
     let _ = writeln!(s, "[env]");
@@ -113,12 +160,20 @@ pub fn summary(g: &Guess, settled: &Settled) -> String {
         s,
         "base      {} ({}), {:.2} kg, model timestep {} s",
         g.base_body,
-        if g.base_has_free_joint { "free joint" } else { "root link, free joint added" },
+        if g.base_has_free_joint {
+            "free joint"
+        } else {
+            "root link, free joint added"
+        },
         g.total_mass,
         g.timestep
     );
     let _ = writeln!(s, "pose      {}", g.pose_source);
-    let _ = writeln!(s, "{:<28} {:>8} {:>16} {:>8} {:>7}  torque from", "joint", "default", "range", "torque", "kp");
+    let _ = writeln!(
+        s,
+        "{:<28} {:>8} {:>16} {:>8} {:>7}  torque from",
+        "joint", "default", "range", "torque", "kp"
+    );
     for j in &g.joints {
         let range = j
             .range
@@ -135,8 +190,19 @@ pub fn summary(g: &Guess, settled: &Settled) -> String {
             j.torque_source.label()
         );
     }
-    let _ = writeln!(s, "feet      {} ({} feet)", g.feet.join(", "), g.foot_shape.key());
-    let show = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+    let _ = writeln!(
+        s,
+        "feet      {} ({} feet)",
+        g.feet.join(", "),
+        g.foot_shape.key()
+    );
+    let show = |v: &[String]| {
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
     let _ = writeln!(s, "locked    {}", show(&g.locked));
     let _ = writeln!(s, "passive   {}", show(&g.passive));
     let _ = writeln!(s, "loops     {}", show(&g.loops));
@@ -149,7 +215,10 @@ pub fn summary(g: &Guess, settled: &Settled) -> String {
         if settled.stands {
             "stands under PD alone".to_string()
         } else {
-            format!("tips over after {:.2} s (a policy has to balance it)", settled.upright_s)
+            format!(
+                "tips over after {:.2} s (a policy has to balance it)",
+                settled.upright_s
+            )
         }
     );
     s

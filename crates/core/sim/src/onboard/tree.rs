@@ -95,9 +95,7 @@ pub fn compile(path: &Path) -> Result<MjModel, OnboardError> {
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
     if ext != "xml" && ext != "urdf" && ext != "mjcf" {
-        return Err(not_model(
-            "give an MJCF (.xml) or URDF (.urdf) file".into(),
-        ));
+        return Err(not_model("give an MJCF (.xml) or URDF (.urdf) file".into()));
     }
     if !path.is_file() {
         return Err(not_model("the file does not exist".into()));
@@ -165,7 +163,11 @@ fn find_base(m: &MjModel, path: &Path, urdf: bool) -> Result<(usize, bool), Onbo
 fn default_qpos(m: &MjModel) -> (Vec<f64>, String) {
     let nkey = m.ffi().nkey as usize;
     let names: Vec<String> = (0..nkey)
-        .map(|k| m.id_to_name(MjtObjBase::mjOBJ_KEY, k).unwrap_or("").to_string())
+        .map(|k| {
+            m.id_to_name(MjtObjBase::mjOBJ_KEY, k)
+                .unwrap_or("")
+                .to_string()
+        })
         .collect();
     let pick = ["home", "stand"]
         .iter()
@@ -181,7 +183,10 @@ fn default_qpos(m: &MjModel) -> (Vec<f64>, String) {
             let nq = m.ffi().nq as usize;
             (m.key_qpos()[k * nq..(k + 1) * nq].to_vec(), label)
         }
-        None => (m.qpos0().to_vec(), "qpos0 (the model has no keyframe)".into()),
+        None => (
+            m.qpos0().to_vec(),
+            "qpos0 (the model has no keyframe)".into(),
+        ),
     }
 }
 
@@ -199,9 +204,21 @@ fn torque_limit(m: &MjModel, j: usize, a: usize) -> (f64, TorqueSource) {
     let sym = |r: [f64; 2]| r[0].abs().max(r[1].abs());
     let gear = m.actuator_gear()[a][0].abs();
     let candidates = [
-        (m.jnt_actfrclimited()[j], sym(m.jnt_actfrcrange()[j]), TorqueSource::JointForceRange),
-        (m.actuator_forcelimited()[a], sym(m.actuator_forcerange()[a]) * gear, TorqueSource::ActuatorForceRange),
-        (m.actuator_ctrllimited()[a], sym(m.actuator_ctrlrange()[a]) * gear, TorqueSource::CtrlRangeTimesGear),
+        (
+            m.jnt_actfrclimited()[j],
+            sym(m.jnt_actfrcrange()[j]),
+            TorqueSource::JointForceRange,
+        ),
+        (
+            m.actuator_forcelimited()[a],
+            sym(m.actuator_forcerange()[a]) * gear,
+            TorqueSource::ActuatorForceRange,
+        ),
+        (
+            m.actuator_ctrllimited()[a],
+            sym(m.actuator_ctrlrange()[a]) * gear,
+            TorqueSource::CtrlRangeTimesGear,
+        ),
     ];
     candidates
         .into_iter()
@@ -298,11 +315,15 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
         }
     }
     // End bodies: collision bodies no descendant of which collides.
-    let has_colliding_descendant = |b: usize| (1..nb).any(|c| c != b && collides[c] && under(&m, c, b));
+    let has_colliding_descendant =
+        |b: usize| (1..nb).any(|c| c != b && collides[c] && under(&m, c, b));
     let ends: Vec<usize> = (1..nb)
         .filter(|&b| collides[b] && under(&m, b, base) && !has_colliding_descendant(b))
         .collect();
-    let min_z = ends.iter().map(|&b| lowest[b]).fold(f64::INFINITY, f64::min);
+    let min_z = ends
+        .iter()
+        .map(|&b| lowest[b])
+        .fold(f64::INFINITY, f64::min);
     if !min_z.is_finite() {
         return Err(OnboardError::NoFeet {
             path: path.into(),
@@ -360,8 +381,14 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
             reason: "no actuated joint lies on a chain from the base to a foot".into(),
         });
     }
-    if joints.iter().any(|j| j.torque_source == TorqueSource::Unlimited) {
-        notes.push("some torque limits are placeholders (100 N m): nothing in the model limits them".into());
+    if joints
+        .iter()
+        .any(|j| j.torque_source == TorqueSource::Unlimited)
+    {
+        notes.push(
+            "some torque limits are placeholders (100 N m): nothing in the model limits them"
+                .into(),
+        );
     }
     notes.push("velocity_limits are a placeholder 20 rad/s (MJCF has none; MuJoCo drops the URDF's): set the motors' real limits".into());
     notes.push("kp = 0.75 x torque limit and kd = kp / 20 are a starting point: tune them so the robot holds its default pose".into());
