@@ -24,7 +24,7 @@ fi
 echo "anybipe set-up: installing Debian's chromium for the report test ..." >&2
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -qq >/dev/null
-if ! $sudo apt-get install -y -qq --no-install-recommends chromium >/dev/null; then
+if ! $sudo apt-get install -o DPkg::Lock::Timeout=300 -y -qq --no-install-recommends chromium >/dev/null; then
   echo "error: apt-get could not install chromium (is the Debian mirror reachable?)" >&2
   exit 1
 fi

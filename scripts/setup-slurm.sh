@@ -10,8 +10,11 @@
 #
 # It owns /etc/slurm/slurm.conf (marked by the first line). A slurm.conf without that mark belongs
 # to someone else: it is left alone unless --restart is given.
-# Findings behind the settings (latencies, job states): docs/cluster-notes.tmp.md.
+# Findings behind the settings (latencies, job states): docs/cluster.md.
 set -euo pipefail
+# Two callers at once (tests run in parallel) take turns: the second finds the cluster up.
+exec 9>/tmp/anybipe-setup-slurm.lock
+flock 9
 
 CONF_DIR=/etc/slurm
 CONF="$CONF_DIR/slurm.conf"
@@ -53,10 +56,10 @@ if [ "${#missing[@]}" -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   say "installing ${missing[*]} ..."
   # Try the cached package lists first (fast, offline-friendly); update only when that fails.
-  if ! apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
+  if ! apt-get install -o DPkg::Lock::Timeout=300 -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
     say "apt-get install failed with the cached lists; running apt-get update and retrying"
     apt-get update -qq >/dev/null
-    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null \
+    apt-get install -o DPkg::Lock::Timeout=300 -y -qq --no-install-recommends "${missing[@]}" >/dev/null \
       || die "apt-get could not install ${missing[*]}"
   fi
 fi

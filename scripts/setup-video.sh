@@ -30,7 +30,7 @@ echo "anybipe set-up: installing ffmpeg and Mesa's EGL for rollout videos ..." >
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -qq >/dev/null || true
 # shellcheck disable=SC2086
-if ! $sudo apt-get install -y -qq --no-install-recommends $packages >/dev/null; then
+if ! $sudo apt-get install -o DPkg::Lock::Timeout=300 -y -qq --no-install-recommends $packages >/dev/null; then
   echo "warning: apt-get could not install $packages (is the Debian mirror reachable?); no videos" >&2
 fi
 exit 0

@@ -1258,11 +1258,45 @@ fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
             && t.contains("jitter median"),
         "{t}"
     );
+    // The log carries the robot in 3-D (posed from what it measured), as Foxglove's own
+    // reader sees it: one scene, one set of transforms per control step.
+    let setup = Command::new(repo().join("scripts/setup-mcap-reader.sh"))
+        .output()
+        .unwrap();
+    assert!(setup.status.success(), "{}", text(&setup));
+    let read = Command::new(repo().join(".venv-mcap/bin/python"))
+        .arg(repo().join("crates/module3_evaluation/eval/tests/read_mcap.py"))
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "{}", text(&read));
+    let found: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    assert_eq!(found["/tf"]["schema"], "foxglove.FrameTransforms");
+    assert_eq!(found["/anybipe/scene"]["count"], 1);
+    assert_eq!(
+        found["/tf"]["count"], found["/anybipe/state"]["count"],
+        "{found}"
+    );
     let ev = format!("{out}/eval");
     let o = anybipe(&["eval", "--log", log.as_str(), "--out", ev.as_str()]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains("deploy:sim") && t.contains("verdict: "), "{t}");
+    // And it renders from the estimated pose.
+    let video = format!("{out}/run.webm");
+    let o = anybipe(&[
+        "render",
+        log.as_str(),
+        "--seconds",
+        "1",
+        "--out",
+        video.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("(base pose: estimate)"),
+        "{t}"
+    );
     // A robot this build cannot drive is named.
     let o = anybipe(&["deploy", WALK, "--robot", "spot", "--log", log.as_str()]);
     assert!(!o.status.success() && text(&o).contains("--robot spot"));

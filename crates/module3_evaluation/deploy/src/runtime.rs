@@ -98,6 +98,9 @@ pub fn deploy(
         control_dt: dt,
     };
     let mut log = TrackerWriter::create(&opts.log, &meta)?;
+    // The robot in 3-D for Foxglove, posed from what it measures.
+    let mut poser = anybipe_eval::foxglove::Measured::new(model, dt);
+    log.scene(poser.scene())?;
     // Wait for the first state; nothing is sent before it.
     let start = Instant::now();
     let first = loop {
@@ -249,6 +252,8 @@ pub fn deploy(
             foot_contacts: state.foot_contacts.clone(),
             foot_forces: None,
         }));
+        let tf = poser.transforms(t, state.quat, state.acc, &state.joint_pos);
+        attempt!(log.transforms(t, &tf));
         let events = sup.transitions()[logged..]
             .iter()
             .try_for_each(|tr| log.event(&event_of(tr)));

@@ -257,3 +257,66 @@ pub fn schemas() -> [(&'static str, &'static str, Value); 2] {
         ),
     ]
 }
+
+/// The robot's pose from what it measures (IMU orientation, encoders, the accelerometer where it
+/// has one): the base placed by the leg odometry of [`crate::estimator`], the same estimate F
+/// reads. For logs written without a simulator's state (a deployment, a replay of a robot's log).
+pub struct Measured {
+    data: MjData<Arc<MjModel>>,
+    bodies: Bodies,
+    base_qpos: usize,
+    joint_qpos: Vec<usize>,
+    kinematics: crate::estimator::Kinematics,
+    estimator: crate::estimator::VelocityEstimator,
+}
+
+impl Measured {
+    /// For `robot` at control period `dt` (s).
+    pub fn new(robot: &RobotModel, dt: f64) -> Self {
+        let kinematics = crate::estimator::Kinematics::new(robot);
+        let estimator =
+            crate::estimator::VelocityEstimator::new(0.2, dt, kinematics.foot_stand_height);
+        Self {
+            data: MjData::new(robot.model.clone()),
+            bodies: Bodies::new(&robot.model, robot),
+            base_qpos: robot.base_qpos_adr,
+            joint_qpos: robot.joints.iter().map(|j| j.qpos_adr).collect(),
+            kinematics,
+            estimator,
+        }
+    }
+
+    /// The scene message of the robot's geometry.
+    pub fn scene(&self) -> &Value {
+        self.bodies.scene()
+    }
+
+    /// One control step: the estimated base position (m, world) for `quat`, `acc` and the joint
+    /// angles `joints` (policy order).
+    pub fn base_pos(&mut self, quat: [f64; 4], acc: Option<[f64; 3]>, joints: &[f64]) -> [f64; 3] {
+        let offsets = self.kinematics.feet_offsets(quat, joints).to_vec();
+        self.estimator.update(quat, acc, &offsets, None).base_pos
+    }
+
+    /// One control step as a `foxglove.FrameTransforms` at time `t`.
+    pub fn transforms(
+        &mut self,
+        t: f64,
+        quat: [f64; 4],
+        acc: Option<[f64; 3]>,
+        joints: &[f64],
+    ) -> Value {
+        let pos = self.base_pos(quat, acc, joints);
+        let b = self.base_qpos;
+        {
+            let qpos = self.data.qpos_mut();
+            qpos[b..b + 3].copy_from_slice(&pos);
+            qpos[b + 3..b + 7].copy_from_slice(&quat);
+            for (adr, q) in self.joint_qpos.iter().zip(joints) {
+                qpos[*adr] = *q;
+            }
+        }
+        self.data.kinematics();
+        self.bodies.transforms(t, &self.data)
+    }
+}

@@ -3,7 +3,7 @@
 //! orientation and the leg-odometry position of `anybipe_eval::estimator`, the same estimate F
 //! uses), with the recorded joint angles.
 use anybipe_eval::EvalError;
-use anybipe_eval::estimator::{Kinematics, VelocityEstimator};
+use anybipe_eval::foxglove::Measured;
 use anybipe_eval::homomorphic::joint_map;
 use anybipe_eval::tracker::Log;
 use anybipe_sim::RobotModel;
@@ -68,19 +68,16 @@ pub fn poses(
             .collect();
         return Ok((poses, BaseSource::Sim));
     }
-    let mut kin = Kinematics::new(robot);
-    let mut est = VelocityEstimator::new(0.2, log.meta.control_dt, kin.foot_stand_height);
+    let mut measured = Measured::new(robot, log.meta.control_dt);
     let poses = log
         .steps
         .iter()
         .enumerate()
         .map(|(k, s)| {
             let q = joints(k);
-            let offsets = kin.feet_offsets(s.imu.quat, &q).to_vec();
-            let e = est.update(s.imu.quat, s.imu.acc, &offsets, None);
             Pose {
                 t: s.t,
-                base_pos: e.base_pos,
+                base_pos: measured.base_pos(s.imu.quat, s.imu.acc, &q),
                 base_quat: s.imu.quat,
                 joints: q,
                 command: s.command,

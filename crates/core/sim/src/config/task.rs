@@ -527,8 +527,18 @@ impl TaskConfig {
     fn finish(mut self, path: &Path) -> Result<(Self, RobotConfig)> {
         self.path = path.to_path_buf();
         let robot = RobotConfig::load(&self.robot_path())?;
-        self.env
-            .resolve_step(|| crate::model::own_timestep(&robot.model_path()))?;
+        self.env.resolve_step(|| {
+            let model = robot.model_path();
+            if !model.is_file() {
+                // The robot file's key at fault, as the model builder would say it.
+                return Err(crate::SimError::invalid(
+                    &robot.path,
+                    "model",
+                    format!("model file {} does not exist", model.display()),
+                ));
+            }
+            crate::model::own_timestep(&model)
+        })?;
         self.check()?;
         Ok((self, robot))
     }
