@@ -233,6 +233,9 @@ impl RobotModel {
         }
         terrain.add_to_spec(&mut spec, task.terrain.friction);
         let mut model = spec.compile().map_err(|e| model_error(&model_path, e))?;
+        if let Some(key) = &robot.passive_keyframe {
+            passive_from_keyframe(&mut model, robot, key)?;
+        }
         let own = model.opt().timestep;
         model.opt_mut().timestep = task.env.sim_dt;
         let mut built = Self::resolve(model, task, robot)?;
@@ -314,6 +317,50 @@ impl RobotModel {
     pub fn num_dof(&self) -> usize {
         self.joints.len()
     }
+}
+
+/// Makes keyframe `key` the reset pose (`qpos0`) of every joint the robot file neither drives
+/// nor locks, so that passive joints and loops start where the model's author closed them.
+fn passive_from_keyframe(model: &mut MjModel, robot: &RobotConfig, key: &str) -> Result<()> {
+    let nkey = model.ffi().nkey as usize;
+    let keys = names(model, MjtObjBase::mjOBJ_KEY, nkey);
+    let k = (0..nkey)
+        .find(|&k| model.id_to_name(MjtObjBase::mjOBJ_KEY, k) == Some(key))
+        .ok_or_else(|| {
+            SimError::invalid(
+                &robot.path,
+                "passive_keyframe",
+                format!(
+                    "the model has no keyframe `{key}`{}",
+                    if keys.is_empty() {
+                        " (it has none)".to_string()
+                    } else {
+                        hint(&keys, key)
+                    }
+                ),
+            )
+        })?;
+    let nq = model.ffi().nq as usize;
+    let row = model.key_qpos()[k * nq..(k + 1) * nq].to_vec();
+    let njnt = model.ffi().njnt as usize;
+    let mut spans = Vec::new();
+    for j in 0..njnt {
+        let width = match model.jnt_type()[j] {
+            mjtJoint::mjJNT_FREE => continue,
+            mjtJoint::mjJNT_BALL => 4,
+            _ => 1,
+        };
+        let name = model.id_to_name(MjtObjBase::mjOBJ_JOINT, j).unwrap_or("");
+        if robot.joints.iter().any(|n| n == name) || robot.locked_joints.iter().any(|n| n == name) {
+            continue;
+        }
+        spans.push((model.jnt_qposadr()[j] as usize, width));
+    }
+    let qpos0 = model.qpos0_mut();
+    for (adr, width) in spans {
+        qpos0[adr..adr + width].copy_from_slice(&row[adr..adr + width]);
+    }
+    Ok(())
 }
 
 /// The physics step a model file sets for itself (`<option timestep>`; MuJoCo's 0.002 s when it

@@ -227,3 +227,40 @@ fn a_robot_files_feet_pick_the_generic_reward_variant() {
     let h1 = RobotConfig::load(&repo().join("robots/h1/robot.toml")).unwrap();
     assert_eq!(onboard::robot_foot_shape(&h1).unwrap(), FootShape::Flat);
 }
+
+#[test]
+fn passive_joints_start_at_the_keyframe_the_pose_came_from() {
+    let d = scratch("onboard_passive");
+    let model = biped(&d, false);
+    // The model's author closes the ankles at 0.1 rad in `home` (qpos0 has them at 0).
+    let xml = std::fs::read_to_string(&model).unwrap().replace(
+        "0 -0.3 0.6 0  0 -0.3 0.6 0  0  0.2 0.2",
+        "0 -0.3 0.6 0.1  0 -0.3 0.6 0.1  0  0.2 0.2",
+    );
+    std::fs::write(&model, xml).unwrap();
+    let w = init(&model, &d.join("out")).unwrap();
+    let mut robot = RobotConfig::load(&w.robot_file).unwrap();
+    assert_eq!(robot.passive_keyframe.as_deref(), Some("home"));
+    let ankle = |robot: &RobotConfig| {
+        let (mut t, _) = TaskConfig::load(&w.task_file).unwrap();
+        t.env.num_envs = 1;
+        t.env.threads = 1;
+        let mut env = LocomotionEnv::new(t, robot.clone()).unwrap();
+        let m = &env.robot().model;
+        let j = m
+            .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, "l_ankle")
+            .unwrap();
+        m.qpos0()[m.jnt_qposadr()[j] as usize]
+    };
+    assert!((ankle(&robot) - 0.1).abs() < 1e-12, "reset at the keyframe");
+    robot.passive_keyframe = None;
+    assert_eq!(ankle(&robot), 0.0, "without the key: qpos0");
+    // A keyframe the model does not have is refused by the key, with the ones it has.
+    robot.passive_keyframe = Some("hom".into());
+    let (t, _) = TaskConfig::load(&w.task_file).unwrap();
+    let e = LocomotionEnv::new(t, robot).err().unwrap().to_string();
+    assert!(
+        e.contains("passive_keyframe") && e.contains("`hom`") && e.contains("`home`"),
+        "{e}"
+    );
+}

@@ -94,6 +94,11 @@ pub struct RobotConfig {
     /// collision geoms decide (`onboard::foot_shape_of`).
     #[serde(default)]
     pub foot_shape: Option<FootShape>,
+    /// A keyframe of the model whose values the joints this file neither drives nor locks
+    /// (passive springs, the joints of closed loops) start at in every reset; absent: `qpos0`.
+    /// A model whose loops close only at its keyframe (Menagerie's Cassie) needs it to stand.
+    #[serde(default)]
+    pub passive_keyframe: Option<String>,
     /// Where this robot file was read from (set by [`RobotConfig::load`]).
     /// How a Unitree robot's motors carry these joints (`anybipe deploy --robot unitree`),
     /// owned and checked by the deployment runtime (`anybipe-deploy`).

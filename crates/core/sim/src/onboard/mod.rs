@@ -121,10 +121,14 @@ fn write_new(path: &Path, text: &str, force: bool) -> Result<(), OnboardError> {
     })
 }
 
+/// Share of the geometric standing height beyond which legs folding under PD count as gains
+/// that cannot hold the pose.
+pub const FOLD_SHARE: f64 = 0.10;
+
 /// Infers the robot, writes `robot.toml` and `<name>_flat.toml` into `out`, measures the standing
 /// height in MuJoCo with the written files and rewrites the robot file with it.
 pub fn init(options: &Options) -> Result<Written, OnboardError> {
-    let guess = tree::infer(&options.model)?;
+    let mut guess = tree::infer(&options.model)?;
     let robot_file = options.out.join("robot.toml");
     let task_file = options.out.join(format!("{}_flat.toml", options.name));
     for p in [&robot_file, &task_file] {
@@ -147,7 +151,25 @@ pub fn init(options: &Options) -> Result<Written, OnboardError> {
     write_robot(guess.geometric_height)?;
     write_new(&task_file, &task_toml(&options.name, &guess), options.force)?;
     let settled = settle::settle(&robot_file, &guess)?;
-    write_robot(settled.height)?;
+    // Legs that fold far under PD say the starter gains cannot hold the pose; spawning at the
+    // folded height would start every episode with the feet in the ground.
+    let height = if settled.height < (1.0 - FOLD_SHARE) * guess.geometric_height {
+        guess.notes.push(format!(
+            "under PD the legs fold from {:.3} m to {:.3} m: the starter gains do not hold the default pose; nominal_base_height is the geometric {:.3} m (a lower spawn would put the feet in the ground): raise kp in robot.toml and watch it with `anybipe sim`",
+            guess.geometric_height, settled.height, guess.geometric_height
+        ));
+        guess.geometric_height
+    } else {
+        settled.height
+    };
+    let write_robot = |height: f64| {
+        write_new(
+            &robot_file,
+            &robot_toml(&options.name, &model_rel, &guess, height),
+            true,
+        )
+    };
+    write_robot(height)?;
     Ok(Written {
         guess,
         settle: settled,

@@ -107,6 +107,10 @@ pub fn robot_toml(name: &str, model: &Path, g: &Guess, height: f64) -> String {
             "# Left to MuJoCo (no actuator): {}",
             g.passive.join(", ")
         );
+        if let Some(k) = &g.pose_keyframe {
+            let _ = writeln!(s, "# They start every episode where the keyframe has them.");
+            let _ = writeln!(s, "passive_keyframe = \"{k}\"");
+        }
     }
     if !g.loops.is_empty() {
         let _ = writeln!(

@@ -68,6 +68,8 @@ pub struct Guess {
     pub upper_bodies: Vec<String>,
     /// Where the default pose came from (`keyframe home`, `qpos0`, ...).
     pub pose_source: String,
+    /// The keyframe the pose came from, when it came from a named one.
+    pub pose_keyframe: Option<String>,
     /// Base height above the lowest collision point at the default pose (m), before settling.
     pub geometric_height: f64,
     /// The model's own physics step (s).
@@ -159,8 +161,9 @@ fn find_base(m: &MjModel, path: &Path, urdf: bool) -> Result<(usize, bool), Onbo
     })
 }
 
-/// Picks the default pose: keyframe `home`, else `stand`, else the first keyframe, else qpos0.
-fn default_qpos(m: &MjModel) -> (Vec<f64>, String) {
+/// Picks the default pose: keyframe `home`, else `stand`, else the first keyframe, else qpos0;
+/// with where it came from, and the keyframe's name when it has one.
+fn default_qpos(m: &MjModel) -> (Vec<f64>, String, Option<String>) {
     let nkey = m.ffi().nkey as usize;
     let names: Vec<String> = (0..nkey)
         .map(|k| {
@@ -181,11 +184,13 @@ fn default_qpos(m: &MjModel) -> (Vec<f64>, String) {
                 format!("keyframe `{}`", names[k])
             };
             let nq = m.ffi().nq as usize;
-            (m.key_qpos()[k * nq..(k + 1) * nq].to_vec(), label)
+            let name = (!names[k].is_empty()).then(|| names[k].clone());
+            (m.key_qpos()[k * nq..(k + 1) * nq].to_vec(), label, name)
         }
         None => (
             m.qpos0().to_vec(),
             "qpos0 (the model has no keyframe)".into(),
+            None,
         ),
     }
 }
@@ -242,7 +247,7 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
     let nb = m.ffi().nbody as usize;
     let body = |b: usize| name_of(&m, MjtObjBase::mjOBJ_BODY, b);
     let joint = |j: usize| name_of(&m, MjtObjBase::mjOBJ_JOINT, j);
-    let (mut qpos, pose_source) = default_qpos(&m);
+    let (mut qpos, pose_source, pose_keyframe) = default_qpos(&m);
     let mut notes = Vec::new();
 
     // Actuated and passive joints of the robot.
@@ -405,8 +410,12 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
             .filter(|&&j| m.jnt_stiffness()[j] > 0.0)
             .map(|&j| joint(j))
             .collect();
+        let start = match &pose_keyframe {
+            Some(k) => format!("they start at keyframe `{k}` at every reset: passive_keyframe"),
+            None => "they start at qpos0 at every reset: the model has no named keyframe".into(),
+        };
         notes.push(format!(
-            "{} un-actuated joints are left to MuJoCo (not in joints, not locked; they start at qpos0 at every reset, not at the keyframe){}",
+            "{} un-actuated joints are left to MuJoCo (not in joints, not locked; {start}){}",
             passive_names.len(),
             if springs.is_empty() {
                 String::new()
@@ -466,6 +475,7 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
         leg_bodies,
         upper_bodies,
         pose_source,
+        pose_keyframe,
         geometric_height: height,
         timestep: m.opt().timestep,
         total_mass,
