@@ -245,7 +245,7 @@ fn passive_joints_start_at_the_keyframe_the_pose_came_from() {
         let (mut t, _) = TaskConfig::load(&w.task_file).unwrap();
         t.env.num_envs = 1;
         t.env.threads = 1;
-        let mut env = LocomotionEnv::new(t, robot.clone()).unwrap();
+        let env = LocomotionEnv::new(t, robot.clone()).unwrap();
         let m = &env.robot().model;
         let j = m
             .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, "l_ankle")
