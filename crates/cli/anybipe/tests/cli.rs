@@ -1162,8 +1162,8 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
     ] {
         assert!(dom.contains(stage), "{stage} missing from the costs");
     }
-    // Videos: one per evaluated policy (R_ref and every candidate of the top share), the shown
-    // policy's at the top, all referenced relatively from the run folder.
+    // Videos: one per evaluated policy (R_ref and every candidate of the top share) and per
+    // real-robot log, the shown policy's at the top, all referenced relatively from the run folder.
     let evaluated = m["iterations"][0]["candidates"]
         .as_array()
         .unwrap()
@@ -1179,10 +1179,18 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
         dom.contains("id=\"best-video\"") && dom.contains("id=\"videos\""),
         "{dom}"
     );
-    assert_eq!(srcs.len(), 1 + 1 + evaluated, "{srcs:?}");
+    // The shown policy's, R_ref's, one per evaluated candidate, one per deployment log.
+    assert_eq!(srcs.len(), 1 + 1 + evaluated + passed, "{srcs:?}");
     assert!(
         srcs.iter()
-            .all(|s| !s.starts_with('/') && s.ends_with("twin_flat.webm"))
+            .all(|s| !s.starts_with('/') && s.ends_with(".webm"))
+    );
+    assert_eq!(
+        srcs.iter()
+            .filter(|s| s.ends_with("/reality/deploy.webm"))
+            .count(),
+        passed,
+        "{srcs:?}"
     );
     assert!(
         srcs.contains(&"reference/eval_4/twin_flat.webm".to_string()),

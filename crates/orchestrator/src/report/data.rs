@@ -139,22 +139,21 @@ fn curve(dir: &Path) -> Vec<(i64, f32)> {
         .unwrap_or_default()
 }
 
-/// The video of an evaluation folder `eval` (relative to the run folder `dir`), if one was made.
+/// The video at `rel` (relative to the run folder `dir`, where the page is), if it was made.
 fn video(
     dir: &Path,
-    eval: &Path,
+    rel: &Path,
     label: String,
     iteration: Option<usize>,
     name: &str,
 ) -> Option<VideoRow> {
-    use anybipe_runfiles::video::{TWIN_VIDEO_FILE, VideoInfo, info_path};
-    let file = dir.join(eval).join(TWIN_VIDEO_FILE);
+    use anybipe_runfiles::video::{VideoInfo, info_path};
+    let file = dir.join(rel);
     let info: VideoInfo = anybipe_runfiles::read_json(&info_path(&file)).ok()?;
     if !file.is_file() {
         return None;
     }
-    let src = eval
-        .join(TWIN_VIDEO_FILE)
+    let src = rel
         .components()
         .map(|c| c.as_os_str().to_string_lossy().into_owned())
         .collect::<Vec<_>>()
@@ -166,6 +165,41 @@ fn video(
         src,
         info,
     })
+}
+
+/// The twin video of the evaluation folder `eval` (relative), then its real-robot logs' videos
+/// (`eval/reality/*.webm`, by name).
+fn videos_of(
+    dir: &Path,
+    eval: &Path,
+    label: &str,
+    iteration: Option<usize>,
+    name: &str,
+) -> Vec<VideoRow> {
+    use anybipe_runfiles::video::TWIN_VIDEO_FILE;
+    let mut out: Vec<VideoRow> = video(
+        dir,
+        &eval.join(TWIN_VIDEO_FILE),
+        label.to_string(),
+        iteration,
+        name,
+    )
+    .into_iter()
+    .collect();
+    let reality = eval.join("reality");
+    let mut files: Vec<String> = std::fs::read_dir(dir.join(&reality))
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|f| f.ends_with(".webm"))
+        .collect();
+    files.sort();
+    for f in files {
+        let stem = f.trim_end_matches(".webm");
+        let label = format!("{label}, reality: {stem}");
+        out.extend(video(dir, &reality.join(&f), label, iteration, name));
+    }
+    out
 }
 
 /// R_ref's last evaluation folder with a video (`reference/eval_<iteration>`), relative.
@@ -182,7 +216,7 @@ fn reference_video(dir: &Path) -> Option<VideoRow> {
     evals.iter().rev().find_map(|(_, e)| {
         video(
             dir,
-            e,
+            &e.join(anybipe_runfiles::video::TWIN_VIDEO_FILE),
             "R_ref (human-engineered reward)".into(),
             None,
             "reference",
@@ -333,7 +367,13 @@ impl ReportData {
             for c in it.candidates.iter().filter(|c| c.record.evaluated()) {
                 let name = &c.record.name;
                 let label = format!("iteration {}: {name}", it.index);
-                videos.extend(video(dir, &rel.join(name), label, Some(it.index), name));
+                videos.extend(videos_of(
+                    dir,
+                    &rel.join(name),
+                    &label,
+                    Some(it.index),
+                    name,
+                ));
             }
         }
         let shown_video = shown.as_ref().and_then(|(i, name, _)| {

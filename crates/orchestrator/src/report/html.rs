@@ -20,7 +20,7 @@ pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;overflow:auto;font-size
 fn video_figure(v: &VideoRow, width: u32, id: &str) -> String {
     let i = &v.info;
     format!(
-        "<figure{id}><video src=\"{}\" width=\"{width}\" controls muted loop autoplay playsinline preload=\"auto\"></video><figcaption><b>{}</b>: twin, {}; first {:.0} s: command {:.2} m/s, tracked {:.2} m/s ({:.0} %)</figcaption></figure>",
+        "<figure{id}><video src=\"{}\" width=\"{width}\" controls muted loop autoplay playsinline preload=\"auto\"></video><figcaption><b>{}</b>: {}, {:.0} s shown: command {:.2} m/s, tracked {:.2} m/s ({:.0} %; base pose: {})</figcaption></figure>",
         escape(&v.src),
         escape(&v.label),
         escape(&i.source),
@@ -32,6 +32,7 @@ fn video_figure(v: &VideoRow, width: u32, id: &str) -> String {
         } else {
             0.0
         },
+        escape(&i.base_pose),
     )
 }
 

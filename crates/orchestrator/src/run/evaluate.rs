@@ -120,16 +120,53 @@ impl Runner<'_> {
     }
 
     /// The video of an evaluated policy's flat-ground twin run (`<eval>/twin_flat.webm`) for the
-    /// report, in a job of its own (skipped when its record exists, or with `videos = false`).
-    /// A failure is told and costs the report that video only.
-    pub(super) fn render_video(&mut self, i: Option<usize>, name: &str, eval: &Path, logs: &Path) {
+    /// report (through `render_video`).
+    pub(super) fn render_twin(&mut self, i: Option<usize>, name: &str, eval: &Path, logs: &Path) {
         let log = eval.join("twin_flat.mcap");
         let video = eval.join(TWIN_VIDEO_FILE);
-        if !self.cfg.videos || !log.is_file() || info_path(&video).is_file() {
+        self.render_video(i, name, &format!("render_{name}"), &log, &video, logs);
+    }
+
+    /// The videos of a candidate's real-robot logs, `<eval>/reality/<log name>.webm`.
+    fn render_reality(
+        &mut self,
+        i: usize,
+        name: &str,
+        found: &[PathBuf],
+        eval: &Path,
+        logs: &Path,
+    ) {
+        for log in found {
+            let stem = log
+                .file_stem()
+                .map_or("log".into(), |s| s.to_string_lossy().into_owned());
+            let video = eval.join("reality").join(format!("{stem}.webm"));
+            let job = format!("render_{name}_reality_{stem}");
+            self.render_video(Some(i), name, &job, log, &video, logs);
+        }
+    }
+
+    /// Renders `log` to `video` in a job of its own (skipped when the video's record exists, the
+    /// log does not, or with `videos = false`). A failure is told and costs the report that video
+    /// only.
+    fn render_video(
+        &mut self,
+        i: Option<usize>,
+        name: &str,
+        job: &str,
+        log: &Path,
+        video: &Path,
+        logs: &Path,
+    ) {
+        if !self.cfg.videos || !log.is_file() || info_path(video).is_file() {
             return;
         }
-        let args = RenderArgs::new(log, self.task.clone(), Some(video));
-        let job = self.job(&format!("render_{name}"), &Stage::Render(args), 1, logs);
+        let args = RenderArgs::new(
+            log.to_path_buf(),
+            self.task.clone(),
+            Some(video.to_path_buf()),
+        );
+        let job = self.job(job, &Stage::Render(args), 1, logs);
         let (outcome, stderr) = self.run_one(job, Watched::stage(i, "render", Some(name)));
         if !outcome.is_success() {
             let why = std::fs::read_to_string(&stderr)
@@ -142,7 +179,8 @@ impl Runner<'_> {
                 })
                 .unwrap_or_default();
             (self.observer).event(&format!(
-                "no video of {name}: the render job {} {why} (log: {})",
+                "no video of {}: the render job {} {why} (log: {})",
+                log.display(),
                 outcome.describe(),
                 stderr.display()
             ));
@@ -201,6 +239,7 @@ impl Runner<'_> {
                     log.display()
                 ));
             }
+            self.render_reality(i, name, &found, e, logs);
         }
         match read_json::<Evaluation>(&file) {
             Ok(ev) if !ev.reality.is_empty() => Evaluated::light(

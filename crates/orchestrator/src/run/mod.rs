@@ -249,7 +249,7 @@ impl<'a> Runner<'a> {
             let e = dir.join(EVAL_DIR).join(name);
             let policy = dir.join(TRAIN_DIR).join(name).join(POLICY_FILE);
             let found = self.evaluate(i, name, &policy, &sources[name], &e, &dir.join(LOGS_DIR));
-            self.render_video(Some(i), name, &e, &dir.join(LOGS_DIR));
+            self.render_twin(Some(i), name, &e, &dir.join(LOGS_DIR));
             let rec = records.get_mut(name).expect("a candidate of the round");
             rec.light = found.light;
             rec.evaluation_error = found.error;

@@ -84,7 +84,7 @@ impl Runner<'_> {
                 record.light_text().as_deref().unwrap_or("not evaluated"),
             ));
             // The video of the evaluation the report shows (not of the stretches before it).
-            self.render_video(None, "reference", &eval, &self.out.join(LOGS_DIR));
+            self.render_twin(None, "reference", &eval, &self.out.join(LOGS_DIR));
             return Ok((record, eval));
         }
     }
