@@ -21,13 +21,19 @@ fn time(t: f64) -> Value {
     json!({"sec": sec as u64, "nsec": ((t - sec) * 1e9).round().min(999_999_999.0) as u64})
 }
 
+/// Six decimals (a micrometre, a millionth of a unit quaternion) say all a 3-D view shows and
+/// write less than half the digits of a full f64 (poses are most of a twin log's bytes).
+fn short(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
 fn vec3(v: [f64; 3]) -> Value {
-    json!({"x": v[0], "y": v[1], "z": v[2]})
+    json!({"x": short(v[0]), "y": short(v[1]), "z": short(v[2])})
 }
 
 /// MuJoCo's (w, x, y, z) as Foxglove's {x, y, z, w}.
 fn quat(q: [f64; 4]) -> Value {
-    json!({"x": q[1], "y": q[2], "z": q[3], "w": q[0]})
+    json!({"x": short(q[1]), "y": short(q[2]), "z": short(q[3]), "w": short(q[0])})
 }
 
 fn pose(p: [f64; 3], q: [f64; 4]) -> Value {
