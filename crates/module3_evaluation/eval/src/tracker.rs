@@ -425,7 +425,13 @@ impl TrackerWriter {
         };
         let tmp = path.with_extension("mcap.part");
         let file = std::fs::File::create(&tmp).map_err(io)?;
-        let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(mcap_err)?;
+        // zstd chunks (Foxglove and the MCAP readers decompress them), compressed on this thread:
+        // a deployment's control loop and a sandboxed evaluation start no threads for it.
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
         let mut channels = [0u16; 6];
         let all = schemas().into_iter().chain(crate::foxglove::schemas());
         for (slot, (topic, name, schema)) in channels.iter_mut().zip(all) {

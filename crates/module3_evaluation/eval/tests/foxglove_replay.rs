@@ -117,6 +117,8 @@ fn a_twin_log_replays_in_foxglove_3d_as_python_mcap_reads_it() {
     let x = |m: &Value| m["transforms"][0]["translation"]["x"].as_f64().unwrap();
     let moved = x(&tf["last"]) - x(&tf["first"]);
     assert!(moved > 0.5, "the base moved {moved} m in 2 s");
+    // Written in zstd chunks, which the reader decompressed.
+    assert_eq!(found["chunk_compression"], serde_json::json!(["zstd"]));
     // The evaluation's channels are all there, as before.
     assert_eq!(found["/anybipe/state"]["count"], steps);
     assert_eq!(found["/anybipe/meta"]["count"], 1);

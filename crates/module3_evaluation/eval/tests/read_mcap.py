@@ -1,6 +1,7 @@
 """Reads an MCAP file with Foxglove's Python reader (package `mcap`) and prints, as JSON, what a
 viewer would find: per topic its schema name and encodings, the message count, the first
-and last messages (decoded JSON) and whether log times never go backwards."""
+and last messages (decoded JSON) and whether log times never go backwards; and the
+compressions of the file's chunks."""
 import json
 import sys
 
@@ -28,4 +29,7 @@ with open(sys.argv[1], "rb") as f:
         if message.log_time < t["last_time"]:
             t["monotonic"] = False
         t["last_time"] = message.log_time
+    f.seek(0)
+    chunks = make_reader(f).get_summary().chunk_indexes
+summary["chunk_compression"] = sorted({c.compression for c in chunks})
 print(json.dumps(summary))
