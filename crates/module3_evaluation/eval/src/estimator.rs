@@ -12,11 +12,39 @@ pub const GRAVITY: f64 = 9.81;
 /// Feet closer than this (m) to the lowest foot count as on the ground when no contact sensor exists.
 pub const CONTACT_BAND: f64 = 0.015;
 
+/// Where a robot's pose goes in `qpos`: the free base (position, quaternion) and each actuated
+/// joint in policy order. Everything that poses a kinematic copy of the robot writes through it.
+#[derive(Debug, Clone)]
+pub struct PoseSlots {
+    base: usize,
+    joints: Vec<usize>,
+}
+
+impl PoseSlots {
+    /// The slots of a built robot model.
+    pub fn of(robot: &RobotModel) -> Self {
+        Self {
+            base: robot.base_qpos_adr,
+            joints: robot.joints.iter().map(|j| j.qpos_adr).collect(),
+        }
+    }
+
+    /// Writes the base position `pos`, orientation `quat` (w, x, y, z) and joint angles `joints`
+    /// (policy order) into `qpos`.
+    pub fn write(&self, qpos: &mut [f64], pos: [f64; 3], quat: [f64; 4], joints: &[f64]) {
+        let b = self.base;
+        qpos[b..b + 3].copy_from_slice(&pos);
+        qpos[b + 3..b + 7].copy_from_slice(&quat);
+        for (adr, q) in self.joints.iter().zip(joints) {
+            qpos[*adr] = *q;
+        }
+    }
+}
+
 /// Forward kinematics of the robot from encoder angles and the IMU orientation.
 pub struct Kinematics {
     data: MjData<Arc<MjModel>>,
-    base_qpos_adr: usize,
-    joint_qpos: Vec<usize>,
+    slots: PoseSlots,
     feet: Vec<usize>,
     offsets: Vec<[f64; 3]>,
     /// Height of a foot's body above the ground when the robot stands in its default pose.
@@ -28,8 +56,7 @@ impl Kinematics {
     pub fn new(robot: &RobotModel) -> Self {
         let mut k = Self {
             data: MjData::new(robot.model.clone()),
-            base_qpos_adr: robot.base_qpos_adr,
-            joint_qpos: robot.joints.iter().map(|j| j.qpos_adr).collect(),
+            slots: PoseSlots::of(robot),
             feet: robot.feet.clone(),
             offsets: vec![[0.0; 3]; robot.feet.len()],
             foot_stand_height: 0.0,
@@ -46,21 +73,20 @@ impl Kinematics {
 
     /// Feet positions relative to the base origin in a world-aligned frame (m).
     pub fn feet_offsets(&mut self, quat: [f64; 4], joint_pos: &[f64]) -> &[[f64; 3]] {
-        let b = self.base_qpos_adr;
-        {
-            let qpos = self.data.qpos_mut();
-            qpos[b..b + 3].copy_from_slice(&[0.0; 3]);
-            qpos[b + 3..b + 7].copy_from_slice(&quat);
-            for (adr, q) in self.joint_qpos.iter().zip(joint_pos) {
-                qpos[*adr] = *q;
-            }
-        }
+        self.slots
+            .write(self.data.qpos_mut(), [0.0; 3], quat, joint_pos);
         self.data.kinematics();
         let xpos = self.data.xpos();
         for (o, &body) in self.offsets.iter_mut().zip(&self.feet) {
             *o = xpos[body];
         }
         &self.offsets
+    }
+
+    /// The kinematics of the last [`Kinematics::feet_offsets`]: every body with the base at the
+    /// origin, world-aligned (a rigid shift by the base position away from the world's).
+    pub fn data(&self) -> &MjData<Arc<MjModel>> {
+        &self.data
     }
 }
 

@@ -91,8 +91,9 @@ impl Bodies {
         &self.scene
     }
 
-    /// The `foxglove.FrameTransforms` of every body at time `t` from `data`'s forward kinematics.
-    pub fn transforms(&self, t: f64, data: &MjData<Arc<MjModel>>) -> Value {
+    /// The `foxglove.FrameTransforms` of every body at time `t` from `data`'s forward kinematics,
+    /// each body shifted by `shift` (m; zero when `data` holds the world's poses).
+    pub fn transforms(&self, t: f64, data: &MjData<Arc<MjModel>>, shift: [f64; 3]) -> Value {
         let (xpos, xquat) = (data.xpos(), data.xquat());
         let stamp = time(t);
         let list: Vec<Value> = self
@@ -103,7 +104,7 @@ impl Bodies {
                     "timestamp": stamp,
                     "parent_frame_id": WORLD_FRAME,
                     "child_frame_id": name,
-                    "translation": vec3(xpos[*b]),
+                    "translation": vec3([0, 1, 2].map(|k| xpos[*b][k] + shift[k])),
                     "rotation": quat(xquat[*b]),
                 })
             })
@@ -268,10 +269,7 @@ pub fn schemas() -> [(&'static str, &'static str, Value); 2] {
 /// has one): the base placed by the leg odometry of [`crate::estimator`], the same estimate F
 /// reads. For logs written without a simulator's state (a deployment, a replay of a robot's log).
 pub struct Measured {
-    data: MjData<Arc<MjModel>>,
     bodies: Bodies,
-    base_qpos: usize,
-    joint_qpos: Vec<usize>,
     kinematics: crate::estimator::Kinematics,
     estimator: crate::estimator::VelocityEstimator,
 }
@@ -283,10 +281,7 @@ impl Measured {
         let estimator =
             crate::estimator::VelocityEstimator::new(0.2, dt, kinematics.foot_stand_height);
         Self {
-            data: MjData::new(robot.model.clone()),
             bodies: Bodies::new(&robot.model, robot),
-            base_qpos: robot.base_qpos_adr,
-            joint_qpos: robot.joints.iter().map(|j| j.qpos_adr).collect(),
             kinematics,
             estimator,
         }
@@ -312,17 +307,9 @@ impl Measured {
         acc: Option<[f64; 3]>,
         joints: &[f64],
     ) -> Value {
+        // The estimate ran the robot's kinematics with the base at the origin: the world's poses
+        // are those shifted by the estimated base position.
         let pos = self.base_pos(quat, acc, joints);
-        let b = self.base_qpos;
-        {
-            let qpos = self.data.qpos_mut();
-            qpos[b..b + 3].copy_from_slice(&pos);
-            qpos[b + 3..b + 7].copy_from_slice(&quat);
-            for (adr, q) in self.joint_qpos.iter().zip(joints) {
-                qpos[*adr] = *q;
-            }
-        }
-        self.data.kinematics();
-        self.bodies.transforms(t, &self.data)
+        self.bodies.transforms(t, self.kinematics.data(), pos)
     }
 }

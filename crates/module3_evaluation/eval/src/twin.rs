@@ -6,7 +6,7 @@
 //! the policy's order and the hardware's. Every control step goes to the state-tracker log.
 use crate::config::{JointOrder, Segment, Solver, TwinConfig};
 use crate::error::EvalError;
-use crate::estimator;
+use crate::estimator::{self, PoseSlots};
 use crate::observe::{Measurement, ObservationBuilder};
 use crate::tracker::{Event, EventKind, Imu, Meta, SimTruth, StepRecord, TrackerWriter};
 use anybipe_policy::OnnxPolicy;
@@ -234,17 +234,12 @@ pub fn place(
     spawn: [f64; 3],
     joints: &[f64],
 ) {
-    let b = robot.base_qpos_adr;
-    let qpos = data.qpos_mut();
-    qpos[b..b + 3].copy_from_slice(&[
+    let pos = [
         spawn[0],
         spawn[1],
         spawn[2] + robot.robot.nominal_base_height + task.init_state.spawn_clearance,
-    ]);
-    qpos[b + 3..b + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
-    for (j, q) in robot.joints.iter().zip(joints) {
-        qpos[j.qpos_adr] = *q;
-    }
+    ];
+    PoseSlots::of(robot).write(data.qpos_mut(), pos, [1.0, 0.0, 0.0, 0.0], joints);
     data.forward();
 }
 
@@ -403,7 +398,7 @@ impl Twin<'_> {
                 foot_forces: cfg.foot_contact_sensors.then(|| foot_forces.clone()),
             })?;
             // Body poses from the last physics step's kinematics (at most one step old).
-            log.transforms(t, &bodies.transforms(t, &data))?;
+            log.transforms(t, &bodies.transforms(t, &data, [0.0; 3]))?;
             log.sim(&SimTruth {
                 t,
                 base_pos,

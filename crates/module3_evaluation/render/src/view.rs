@@ -3,6 +3,7 @@
 //! decoration so a walking robot is seen to move against the ground.
 use crate::replay::Pose;
 use crate::{RenderError, RenderOptions};
+use anybipe_eval::estimator::PoseSlots;
 use anybipe_sim::RobotModel;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
@@ -18,8 +19,7 @@ const USER_GEOMS: u32 = ((2 * TILES_EACH_WAY + 1) * (2 * TILES_EACH_WAY + 1) / 2
 pub struct View {
     renderer: MjRenderer,
     data: MjData<Arc<MjModel>>,
-    base_qpos: usize,
-    joint_qpos: Vec<usize>,
+    slots: PoseSlots,
     floor: bool,
 }
 
@@ -61,23 +61,19 @@ impl View {
         Ok(Self {
             renderer,
             data: MjData::new(model),
-            base_qpos: robot.base_qpos_adr,
-            joint_qpos: robot.joints.iter().map(|j| j.qpos_adr).collect(),
+            slots: PoseSlots::of(robot),
             floor,
         })
     }
 
     /// Draws the robot in `pose`; the frame's RGB rows, top to bottom.
     pub fn draw(&mut self, pose: &Pose) -> Result<&[u8], RenderError> {
-        let b = self.base_qpos;
-        {
-            let qpos = self.data.qpos_mut();
-            qpos[b..b + 3].copy_from_slice(&pose.base_pos);
-            qpos[b + 3..b + 7].copy_from_slice(&pose.base_quat);
-            for (adr, q) in self.joint_qpos.iter().zip(&pose.joints) {
-                qpos[*adr] = *q;
-            }
-        }
+        self.slots.write(
+            self.data.qpos_mut(),
+            pose.base_pos,
+            pose.base_quat,
+            &pose.joints,
+        );
         // Positions, and the subtree centres of mass the tracking camera looks at.
         self.data.forward_kinematics();
         if self.floor {
