@@ -12,9 +12,16 @@
 # to someone else: it is left alone unless --restart is given.
 # Findings behind the settings (latencies, job states): docs/cluster.md.
 set -euo pipefail
-# Two callers at once (tests run in parallel) take turns: the second finds the cluster up.
-exec 9>/tmp/anybipe-setup-slurm.lock
-flock 9
+# Two callers at once (tests run in parallel) take turns: the second finds the cluster up. The
+# lock is fd 9 of this script only: every daemon it starts gets `9>&-`, because a daemon that kept
+# the descriptor would hold the lock for as long as it runs and the next caller would wait forever.
+LOCK=/tmp/anybipe-setup-slurm.lock
+LOCK_WAIT_S=${SLURM_SETUP_LOCK_WAIT_S:-300}
+exec 9>"$LOCK"
+if ! flock -w "$LOCK_WAIT_S" 9; then
+  echo "setup-slurm: error: $LOCK is still locked after ${LOCK_WAIT_S} s; held by: $(fuser "$LOCK" 2>/dev/null || echo '?')" >&2
+  exit 1
+fi
 
 CONF_DIR=/etc/slurm
 CONF="$CONF_DIR/slurm.conf"
@@ -257,7 +264,7 @@ if ! munge_ok; then
   else
     # A dead munged leaves its socket and pid file; --force lets a new one take them over.
     stop_daemon munged
-    runuser -u munge -- /usr/sbin/munged --force
+    runuser -u munge -- /usr/sbin/munged --force 9>&-
   fi
   for _ in $(seq 1 50); do munge_ok && break; sleep 0.1; done
   munge_ok || fail "munged does not answer ('munge -n | unmunge' fails)"
@@ -274,10 +281,10 @@ if [ "$restart" = 1 ] && [ -n "$(daemon_pids slurmd)$(daemon_pids slurmctld)" ];
 fi
 
 start_ctld() {
-  if [ "$use_systemd" = 1 ]; then systemctl start slurmctld; else /usr/sbin/slurmctld -f "$CONF"; fi
+  if [ "$use_systemd" = 1 ]; then systemctl start slurmctld; else /usr/sbin/slurmctld -f "$CONF" 9>&-; fi
 }
 start_slurmd() {
-  if [ "$use_systemd" = 1 ]; then systemctl start slurmd; else /usr/sbin/slurmd -f "$CONF"; fi
+  if [ "$use_systemd" = 1 ]; then systemctl start slurmd; else /usr/sbin/slurmd -f "$CONF" 9>&-; fi
 }
 
 started=0

@@ -1390,6 +1390,17 @@ fn slurm_task(name: &str, loop_keys: &str, slurm_keys: &str) -> (String, PathBuf
         "Slurm could not be started: {}",
         text(&up)
     );
+    // The daemons it may have started must not keep its lock: the next caller (the other Slurm
+    // test, a second CI run) would wait on it for ever. A parallel caller holds it for seconds.
+    let lock = Command::new("flock")
+        .args(["-w", "120", "/tmp/anybipe-setup-slurm.lock", "true"])
+        .output()
+        .unwrap();
+    assert!(
+        lock.status.success(),
+        "setup-slurm.sh left its lock held (by a daemon it started?): {}",
+        text(&lock)
+    );
     let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
     let task = Path::new(&dir).join("task.toml");
