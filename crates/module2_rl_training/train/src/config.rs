@@ -107,6 +107,19 @@ pub struct AlgorithmConfig {
     pub max_grad_norm: f32,
     /// Normalise advantages over the rollout.
     pub normalize_advantage: bool,
+    /// Left-right mirror symmetry (rsl_rl's `symmetry_cfg`).
+    pub symmetry_cfg: SymmetryConfig,
+}
+
+/// Mirror-symmetry augmentation of a biped's samples (`[train.algorithm.symmetry_cfg]`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SymmetryConfig {
+    /// Every minibatch also trains on its samples reflected left-right (observations, actions,
+    /// teacher actions; advantages and returns kept), and the normalisers see both, so their
+    /// statistics stay symmetric. The joint pairs come from the model (`anybipe_sim::env::Mirror`).
+    /// The KL of the adaptive schedule is measured on the original samples, as in rsl_rl.
+    pub use_data_augmentation: bool,
 }
 
 impl Default for AlgorithmConfig {
@@ -125,6 +138,7 @@ impl Default for AlgorithmConfig {
             desired_kl: 0.01,
             max_grad_norm: 1.0,
             normalize_advantage: true,
+            symmetry_cfg: SymmetryConfig::default(),
         }
     }
 }

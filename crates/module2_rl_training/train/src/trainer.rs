@@ -225,6 +225,9 @@ impl Trainer {
             cfg,
             opts,
         };
+        if t.cfg.algorithm.symmetry_cfg.use_data_augmentation {
+            t.ppo.mirror = Some(t.env.mirror()?);
+        }
         if t.opts.resume
             && let Some(path) = Checkpoint::latest(&t.opts.out_dir)
         {
@@ -237,7 +240,7 @@ impl Trainer {
     pub fn describe(&self) -> String {
         let task = self.env.task();
         format!(
-            "task {} ({}), robot {}, {} envs, {} threads\nreward terms: {}\nreference: {}\n[train]\n{}",
+            "task {} ({}), robot {}, {} envs, {} threads\nreward terms: {}\nreference: {}\n{}[train]\n{}",
             task.name,
             task.path.display(),
             self.env.robot().robot.name,
@@ -247,6 +250,10 @@ impl Trainer {
             self.reference
                 .as_ref()
                 .map_or("none".into(), |r| r.describe()),
+            self.ppo.mirror.as_ref().map_or(String::new(), |m| format!(
+                "symmetry augmentation, mirror pairs: {}\n",
+                m.pairs.join(", ")
+            )),
             self.cfg.to_toml()
         )
     }
@@ -393,10 +400,25 @@ impl Trainer {
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut scratch_critic = Vec::new();
         let mut actions = vec![0.0f32; n * na];
+        let mut both = Vec::new();
         for t in 0..self.cfg.num_steps_per_env {
             let out = self.env.output();
-            self.obs_norm.update(out.obs, n);
-            self.critic_norm.update(out.privileged_obs, n);
+            if let Some(m) = &self.ppo.mirror {
+                // The normalisers see every sample and its mirror image, so that normalising
+                // commutes with mirroring and the augmented samples are exact reflections.
+                for (norm, x, p) in [
+                    (&mut self.obs_norm, out.obs, &m.policy),
+                    (&mut self.critic_norm, out.privileged_obs, &m.privileged),
+                ] {
+                    both.clear();
+                    both.extend_from_slice(x);
+                    p.extend_rows(x, &mut both);
+                    norm.update(&both, 2 * n);
+                }
+            } else {
+                self.obs_norm.update(out.obs, n);
+                self.critic_norm.update(out.privileged_obs, n);
+            }
             self.obs_norm.apply(out.obs, &mut obs_n);
             self.critic_norm.apply(out.privileged_obs, &mut cobs_n);
             if let Some(reference) = self.reference.as_mut() {

@@ -32,6 +32,27 @@ fn two_threads_train_exactly_what_one_thread_trains() {
 }
 
 #[test]
+fn symmetry_augmentation_is_reproducible_at_any_thread_count_and_names_its_pairs() {
+    let sym = "[algorithm.symmetry_cfg]\nuse_data_augmentation = true\n";
+    let (one, _) = train_on(&out_dir("sym_1"), TrainOptions::default(), None, sym, 1);
+    let (two, _) = train_on(&out_dir("sym_2"), TrainOptions::default(), None, sym, 2);
+    assert_eq!(one.ac.params, two.ac.params);
+    let (plain, _) = train(&out_dir("sym_off"), TrainOptions::default(), None, "");
+    assert_ne!(
+        one.ac.params, plain.ac.params,
+        "the mirror images change the update"
+    );
+    let said = one.describe();
+    assert!(
+        said.contains(
+            "mirror pairs: abad_L_joint <-> abad_R_joint (-), hip_L_joint <-> hip_R_joint (+)"
+        ),
+        "{said}"
+    );
+    assert!(!plain.describe().contains("mirror"));
+}
+
+#[test]
 fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
     let (whole, s) = train(&out_dir("whole"), TrainOptions::default(), None, "");
     assert_eq!(s.iterations, 4);

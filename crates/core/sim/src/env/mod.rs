@@ -1,10 +1,12 @@
 //! The batched locomotion environment: one `MjData` per env over shared models, stepped in parallel
 //! with rayon, with legged_gym's semantics (PD every physics step, commands, observations,
 //! terminations, resets, domain randomisation, terrain curriculum).
+mod mirror;
 mod obs;
 mod slot;
 mod stats;
 
+pub use mirror::{Mirror, SignedPerm};
 pub use obs::ObsLayout;
 pub use stats::{EpisodeStats, Termination};
 
@@ -356,6 +358,12 @@ impl LocomotionEnv {
     /// Observation layout (sizes and names).
     pub fn layout(&self) -> &ObsLayout {
         &self.shared.layout
+    }
+
+    /// The left-right mirror maps of the observations and actions (for symmetry augmentation);
+    /// an error names what has no mirror image.
+    pub fn mirror(&self) -> Result<Mirror> {
+        Mirror::new(&self.shared.task, &self.shared.robot, &self.shared.layout)
     }
 
     /// The state catalog of env `i` after the last step.

@@ -21,6 +21,9 @@ pub struct Minibatch {
     pub old_values: Vec<f32>,
     pub returns: Vec<f32>,
     pub advantages: Vec<f32>,
+    /// The KL is measured on the first this many rows (0: all): the originals of an augmented
+    /// minibatch, whose mirror images follow them.
+    pub kl_rows: usize,
 }
 
 /// Coefficients of the loss.
@@ -105,6 +108,11 @@ pub fn minibatch_loss(
     let inv_b = 1.0 / b as f32;
     let (mut surrogate, mut value_loss, mut kl, mut teacher) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let teach = c.beta > 0.0 && !mb.ref_actions.is_empty();
+    let kl_rows = if mb.kl_rows == 0 {
+        b
+    } else {
+        mb.kl_rows.min(b)
+    };
     for i in 0..b {
         let row = i * na..(i + 1) * na;
         let (a, m) = (&mb.actions[row.clone()], &mu[row.clone()]);
@@ -127,11 +135,13 @@ pub fn minibatch_loss(
             d_log_std[k] += g_logp * (d * d * inv_var[k] - 1.0);
         }
         // KL(old || new) per sample.
-        let om = &mb.old_mu[row.clone()];
-        for k in 0..na {
-            let (so, sn) = (mb.old_sigma[k], sigma[k]);
-            let dm = om[k] - m[k];
-            kl += ((sn / so).ln() + (so * so + dm * dm) / (2.0 * sn * sn) - 0.5) as f64;
+        if i < kl_rows {
+            let om = &mb.old_mu[row.clone()];
+            for k in 0..na {
+                let (so, sn) = (mb.old_sigma[k], sigma[k]);
+                let dm = om[k] - m[k];
+                kl += ((sn / so).ln() + (so * so + dm * dm) / (2.0 * sn * sn) - 0.5) as f64;
+            }
         }
         // Value loss.
         let v = values[i];
@@ -208,7 +218,7 @@ pub fn minibatch_loss(
         value,
         entropy,
         teacher,
-        kl: (kl / b as f64) as f32,
+        kl: (kl / kl_rows as f64) as f32,
         total,
     }
 }
@@ -270,6 +280,7 @@ mod tests {
             old_values,
             returns,
             advantages: v(rng, b, 1.0),
+            kl_rows: 0,
         }
     }
 
@@ -307,6 +318,46 @@ mod tests {
             );
         }
         assert!(worst < 3e-2);
+    }
+
+    #[test]
+    fn the_kl_reads_only_the_first_kl_rows() {
+        let mut rng = Rng::new(5, 0);
+        let ac = ActorCritic::new(5, 7, 3, &[8], &[9], Activation::Elu, 0.7, &mut rng);
+        let mut mb = batch(&mut rng, &ac, 6, false);
+        // The last three rows' old policy is further away.
+        mb.old_mu[9..].iter_mut().for_each(|m| *m += 0.5);
+        let c = LossCoefs {
+            clip_param: 0.2,
+            value_loss_coef: 1.0,
+            entropy_coef: 0.01,
+            use_clipped_value_loss: true,
+            beta: 0.0,
+        };
+        let mut ws = LossWorkspace::new();
+        let mut first = mb.clone();
+        first.size = 3;
+        for (v, w) in [
+            (&mut first.obs, 5),
+            (&mut first.critic_obs, 7),
+            (&mut first.actions, 3),
+            (&mut first.old_mu, 3),
+            (&mut first.old_log_prob, 1),
+            (&mut first.old_values, 1),
+            (&mut first.returns, 1),
+            (&mut first.advantages, 1),
+        ] {
+            v.truncate(3 * w);
+        }
+        let alone = minibatch_loss(&ac, &first, &c, &mut ws, None, Par::Seq).kl;
+        let all = minibatch_loss(&ac, &mb, &c, &mut ws, None, Par::Seq).kl;
+        mb.kl_rows = 3;
+        let head = minibatch_loss(&ac, &mb, &c, &mut ws, None, Par::Seq).kl;
+        assert!((head - alone).abs() < 1e-6, "{head} vs {alone}");
+        assert!(
+            (all - alone).abs() > 1e-4,
+            "the rest of the rows change it: {all}"
+        );
     }
 
     #[test]

@@ -5,6 +5,7 @@ use super::loss::{LossCoefs, LossParts, LossWorkspace, Minibatch, minibatch_loss
 use super::storage::Rollout;
 use crate::config::{AlgorithmConfig, Schedule};
 use crate::nn::{Adam, Par};
+use anybipe_sim::env::{Mirror, SignedPerm};
 use anybipe_sim::rng::Rng;
 
 /// Means of the loss components over all minibatches of an update.
@@ -26,6 +27,8 @@ pub struct Ppo {
     ws: LossWorkspace,
     mb: Minibatch,
     grad: Vec<f32>,
+    /// Symmetry augmentation: each minibatch also trains on its mirror images.
+    pub mirror: Option<Mirror>,
 }
 
 impl Ppo {
@@ -36,6 +39,7 @@ impl Ppo {
             ws: LossWorkspace::new(),
             mb: Minibatch::default(),
             grad: vec![0.0; num_params],
+            mirror: None,
         }
     }
 
@@ -73,6 +77,9 @@ impl Ppo {
                     continue;
                 }
                 gather(&mut self.mb, r, idx);
+                if let Some(m) = &self.mirror {
+                    augment(&mut self.mb, m);
+                }
                 // KL of the policy as it stands (before this minibatch's step) drives the schedule.
                 self.grad.iter_mut().for_each(|g| *g = 0.0);
                 let parts = minibatch_loss(
@@ -137,4 +144,74 @@ fn gather(mb: &mut Minibatch, r: &Rollout, idx: &[usize]) {
     rows(&mut mb.returns, &r.returns, 1);
     rows(&mut mb.advantages, &r.advantages, 1);
     mb.old_sigma.clone_from(&r.sigma);
+    mb.kl_rows = 0;
+}
+
+/// Appends the mirror image of every row (rsl_rl's data augmentation): observations and actions
+/// reflected, the rest repeated: a mirrored state is worth what its original is worth, and the
+/// ratio's old log-probability is the original action's.
+fn augment(mb: &mut Minibatch, m: &Mirror) {
+    let reflect = |v: &mut Vec<f32>, p: &SignedPerm| {
+        let orig = std::mem::take(v);
+        v.reserve(2 * orig.len());
+        v.extend_from_slice(&orig);
+        p.extend_rows(&orig, v);
+    };
+    let repeat = |v: &mut Vec<f32>| {
+        let n = v.len();
+        v.extend_from_within(..n);
+    };
+    reflect(&mut mb.obs, &m.policy);
+    reflect(&mut mb.critic_obs, &m.privileged);
+    reflect(&mut mb.actions, &m.actions);
+    reflect(&mut mb.ref_actions, &m.actions);
+    reflect(&mut mb.old_mu, &m.actions);
+    repeat(&mut mb.old_log_prob);
+    repeat(&mut mb.old_values);
+    repeat(&mut mb.returns);
+    repeat(&mut mb.advantages);
+    mb.kl_rows = mb.size;
+    mb.size *= 2;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn augmentation_appends_mirror_images_and_keeps_the_kl_on_the_originals() {
+        let perm = |src: &[usize], sign: &[f32]| SignedPerm {
+            src: src.to_vec(),
+            sign: sign.to_vec(),
+        };
+        let m = Mirror {
+            policy: perm(&[1, 0, 2], &[1.0, 1.0, -1.0]),
+            privileged: perm(&[0, 1], &[-1.0, 1.0]),
+            actions: perm(&[1, 0], &[-1.0, -1.0]),
+            pairs: vec![],
+        };
+        let mut mb = Minibatch {
+            size: 2,
+            obs: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            critic_obs: vec![1.0, 2.0, 3.0, 4.0],
+            actions: vec![0.1, 0.2, 0.3, 0.4],
+            ref_actions: vec![],
+            old_mu: vec![0.0, 0.5, 1.0, 1.5],
+            old_sigma: vec![1.0, 1.0],
+            old_log_prob: vec![-1.0, -2.0],
+            old_values: vec![0.5, 0.6],
+            returns: vec![1.0, 2.0],
+            advantages: vec![0.1, -0.1],
+            kl_rows: 0,
+        };
+        augment(&mut mb, &m);
+        assert_eq!((mb.size, mb.kl_rows), (4, 2));
+        assert_eq!(mb.obs[6..], [2.0, 1.0, -3.0, 5.0, 4.0, -6.0]);
+        assert_eq!(mb.critic_obs[4..], [-1.0, 2.0, -3.0, 4.0]);
+        assert_eq!(mb.actions[4..], [-0.2, -0.1, -0.4, -0.3]);
+        assert_eq!(mb.old_mu[4..], [-0.5, -0.0, -1.5, -1.0]);
+        assert_eq!(mb.advantages, [0.1, -0.1, 0.1, -0.1]);
+        assert_eq!(mb.old_log_prob, [-1.0, -2.0, -1.0, -2.0]);
+        assert!(mb.ref_actions.is_empty());
+    }
 }
