@@ -210,8 +210,8 @@ impl Preset {
                 k: 4,
                 c_bs: 0.5,
                 temperature: 0.4,
-                // A candidate with a walking teacher walks in the twin after 500-1000 iterations
-                // (docs/results/main_job.md).
+                // A candidate with a walking teacher walks in the twin after 500-1000 iterations;
+                // R_ref needs about 3000 to walk from scratch (docs/results/main_job.md).
                 train_iterations: 1000,
                 envs: 128,
                 threads_per_job: 1,
@@ -223,10 +223,7 @@ impl Preset {
                 divergence_min_std: default_min_std(),
                 divergence_min_episode_steps: default_min_episode_steps(),
                 reference_first: true,
-                // With the point-foot task's symmetry augmentation its policy walks in the twin
-                // by iteration 1000-1500 and at 2000 is the teacher 3000 iterations were before
-                // it (docs/results/symmetry.md); a policy that does not walk trains on.
-                reference_iterations: 2000,
+                reference_iterations: 3000,
                 reference_until_walks: true,
                 reference_threads: 0,
                 reference: String::new(),
@@ -374,7 +371,7 @@ mod tests {
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
         assert_eq!(c.reality_logs, "tasks/logs", "relative to the task file");
         // R_ref trains longer than a candidate in the quick preset; 0 means as long.
-        assert_eq!(Preset::Quick.config().reference_target(), 2000);
+        assert_eq!(Preset::Quick.config().reference_target(), 3000);
         let t: toml::Table = toml::from_str("reference_iterations = 0").unwrap();
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
         assert_eq!(c.reference_target(), c.train_iterations);
