@@ -152,22 +152,18 @@ impl Mirror {
         }
         debug_assert!(actions.is_involution());
 
-        // Feet pair by position.
+        // Feet pair by position, with the joints' tolerance (the legs above them mirror already).
         let feet: Vec<[f64; 3]> = robot
             .feet
             .iter()
             .map(|&b| local(data.xpos()[b], true))
             .collect();
-        let mut foot_of = vec![0; feet.len()];
-        for (i, f) in feet.iter().enumerate() {
-            let m = mirror(*f);
-            foot_of[i] = (0..feet.len())
-                .filter(|&k| (0..3).all(|c| (feet[k][c] - m[c]).abs() < 0.02))
-                .min_by(|&a, &b| {
-                    let e = |k: usize| (0..3).map(|c| (feet[k][c] - m[c]).abs()).sum::<f64>();
-                    e(a).total_cmp(&e(b))
-                })
-                .ok_or_else(|| {
+        let foot_of = feet
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let m = mirror(*f);
+                (0..feet.len()).find(|&k| close(feet[k], m)).ok_or_else(|| {
                     bad(
                         "feet",
                         format!(
@@ -175,8 +171,9 @@ impl Mirror {
                             robot.robot.feet[i]
                         ),
                     )
-                })?;
-        }
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
 
         let joint_index = |name: &str| robot.joints.iter().position(|j| j.name == name);
         let foot_index = |name: &str| robot.robot.feet.iter().position(|f| f == name);
