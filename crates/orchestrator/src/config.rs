@@ -87,8 +87,8 @@ pub struct LoopConfig {
     /// stands teaches standing.
     #[serde(default)]
     pub reference_iterations: usize,
-    /// R_ref trains on, a sixth of its length at a time and up to half as long again, while its
-    /// policy does not walk in the twin.
+    /// R_ref trains with `--until-walks`: a checkpoint every sixth of its length runs in the
+    /// twin, and it stops at the first that walks, up to half as long again.
     #[serde(default)]
     pub reference_until_walks: bool,
     /// CPU threads of R_ref's training (0: all the run's; it trains alone).

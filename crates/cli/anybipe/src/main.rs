@@ -12,6 +12,7 @@ mod reward;
 mod run;
 mod simulate;
 mod train;
+mod walk_check;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

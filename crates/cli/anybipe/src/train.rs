@@ -108,10 +108,22 @@ pub fn run(args: TrainArgs) -> Result<()> {
     {
         bail!("--until-success {u}: E_train per episode lies in (0, 1]");
     }
-    // Ctrl-C or `timeout` ends the iteration under way, then checkpoints and exports the policy.
-    anybipe_train::stop::install().context("installing the SIGINT/SIGTERM handlers")?;
     let selection = SelectionConfig::from_task(&path, task.selection.as_ref())?;
     let reward = reward_for(&args, &task, &robot)?;
+    if args.until_walks {
+        if args.loads_candidate_code() {
+            bail!(
+                "--until-walks: a run with a reward file is sandboxed and may not start the twin's evaluation; train with --reward reference, or evaluate its checkpoints with `anybipe export` and `anybipe eval`"
+            );
+        }
+        if args.walk_check_every == 0 {
+            bail!("--walk-check-every 0: give the iterations between walk checks (at least 1)");
+        }
+    }
+    // Ctrl-C or `timeout` ends the iteration under way, then checkpoints and exports the policy
+    // (installed after the sandbox: its watcher is a thread; a signal before this, during the
+    // reward's compilation, ends a process that has nothing to save yet).
+    anybipe_train::stop::install().context("installing the SIGINT/SIGTERM handlers")?;
     let mut known = reward.term_names();
     known.extend(
         anybipe_rewards::monitor::NAMES
@@ -132,6 +144,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         stop_after: None,
         max_iterations: args.iterations,
         until_success: args.until_success,
+        walk_check_every: args.until_walks.then_some(args.walk_check_every),
     };
     let mut trainer = Trainer::new(
         env,
@@ -139,6 +152,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         args.reference.as_ref().map(|_| &build as _),
         opts,
     )?;
+    if args.until_walks {
+        let task = std::path::absolute(&path).unwrap_or_else(|_| path.clone());
+        trainer.set_walk_check(crate::walk_check::twin_check(task, args.out.clone()));
+    }
     println!("{}", trainer.describe());
     if trainer.iteration() > 0 {
         println!("resuming after iteration {}", trainer.iteration());
@@ -155,7 +172,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:30} it {pos}/{len}  {msg}  eta {eta}")
             .expect("valid template"),
     );
+    anybipe_train::stop::set_iteration(trainer.iteration() + 1);
     let summary = trainer.run(&mut |log| {
+        anybipe_train::stop::set_iteration(log.iteration + 1);
         // Best effort: the live view of `anybipe run` reads it; training goes on without it.
         let _ = anybipe_train::progress::of(log).write(&args.out);
         bar.set_position(log.iteration as u64);
@@ -208,6 +227,20 @@ pub fn run(args: TrainArgs) -> Result<()> {
             trainer.iteration(),
             summary.total_steps,
             l.mean_success
+        ),
+        Some(anybipe_train::EarlyStop::Walks) => {
+            if let Some(w) = &summary.walked {
+                println!(
+                    "time to walk: {:.1} s of training (collection + learning; walk checks {:.1} s more), iteration {}, {} env steps: {}",
+                    w.train_seconds, summary.walk_check_s, w.iteration, w.env_steps, w.summary
+                );
+            }
+        }
+        None if args.until_walks => println!(
+            "did not walk by iteration {} ({:.1} s of training; walk checks {:.1} s)",
+            trainer.iteration(),
+            summary.total_seconds,
+            summary.walk_check_s
         ),
         None => {}
     }

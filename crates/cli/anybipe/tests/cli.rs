@@ -262,6 +262,58 @@ fn a_training_stopped_by_a_signal_leaves_a_policy_and_export_rebuilds_it() {
 }
 
 #[test]
+fn until_walks_checks_checkpoints_in_the_twin_in_a_child_and_goes_on_while_they_do_not_walk() {
+    let out = tmp("cli_train_until_walks");
+    let o = anybipe(&[
+        "train",
+        "--iterations",
+        "4",
+        "--envs",
+        "8",
+        "--threads",
+        "1",
+        "--until-walks",
+        "--walk-check-every",
+        "2",
+        "--out",
+        out.as_str(),
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    // An untrained point-foot policy falls in the twin: both checks say so, with SA's light.
+    for it in [2, 4] {
+        let line = t
+            .lines()
+            .find(|l| l.starts_with(&format!("walk check at iteration {it}: ")))
+            .unwrap_or_else(|| panic!("no check at {it}:\n{t}"));
+        assert!(
+            line.contains("does not walk") && line.contains("SA "),
+            "{line}"
+        );
+        let eval = Path::new(&out).join(format!("walk_checks/eval_{it}"));
+        assert!(eval.join("evaluation.json").exists(), "{}", eval.display());
+        assert!(Path::new(&out).join(format!("model_{it}.ckpt")).exists());
+    }
+    assert!(t.contains("did not walk by iteration 4"), "{t}");
+    assert!(Path::new(&out).join("policy.onnx").exists());
+    // A run that loads reward code is sandboxed and may not start the twin: refused up front.
+    let reward = repo().join("rewards/pointfoot.rs");
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        reward.to_str().unwrap(),
+        "--until-walks",
+        "--out",
+        &tmp("cli_train_until_walks_rs"),
+    ]);
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("--until-walks") && t.contains("sandboxed"),
+        "{t}"
+    );
+}
+
+#[test]
 fn until_success_stops_at_the_threshold_and_says_what_it_took() {
     let out = tmp("cli_train_until");
     let o = anybipe(&[
@@ -961,14 +1013,23 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(Path::new(&whole).join("manifest.json")).unwrap())
             .unwrap();
-    // A 6-iteration policy does not walk: R_ref trained on a sixth of its length at a time,
-    // evaluated each time, up to half as long again.
+    // A 6-iteration policy does not walk: R_ref trained with --until-walks, its policy checked
+    // in the twin every sixth of its length, up to half as long again, then evaluated.
     assert_eq!(m["reference"]["trained_to"], 9, "{m}");
-    for it in [6, 7, 8, 9] {
-        let e = Path::new(&whole).join(format!("reference/eval_{it}/evaluation.json"));
+    for it in 1..=9 {
+        let e = Path::new(&whole).join(format!("reference/walk_checks/eval_{it}/evaluation.json"));
         assert!(e.is_file(), "{}", e.display());
     }
-    assert!(t.contains("reference reward: at iteration 6 it "), "{t}");
+    assert!(
+        Path::new(&whole)
+            .join("reference/eval_9/evaluation.json")
+            .is_file()
+    );
+    assert!(!Path::new(&whole).join("reference/walked.json").exists());
+    assert!(
+        t.contains("reference reward: training until its policy walks in the twin (checked every 1 iterations), at most to iteration 9"),
+        "{t}"
+    );
     assert!(m["reference"]["light"].is_string(), "{m}");
     let want = manifest_records(&whole);
     assert_eq!(want.len(), 2);
@@ -984,9 +1045,13 @@ fn run_performs_the_loop_and_resumes_after_kill_9_at_any_point() {
     assert_eq!(manifest_records(&whole), want);
     // Killed while iteration 0 trains, and while iteration 1 runs: the resumed runs end where the
     // uninterrupted one did.
-    for (k, marker) in ["reference/eval_6", "iter_0/train", "iter_1/design"]
-        .iter()
-        .enumerate()
+    for (k, marker) in [
+        "reference/walk_checks/eval_6",
+        "iter_0/train",
+        "iter_1/design",
+    ]
+    .iter()
+    .enumerate()
     {
         let out = tmp(&format!("cli_run_killed{k}"));
         let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))

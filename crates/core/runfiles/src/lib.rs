@@ -24,6 +24,23 @@ pub const REFLECTION_FILE: &str = "reward_reflection.json";
 pub const POLICY_FILE: &str = "policy.onnx";
 /// `iter_<i>/training_failures.json` of a loop run (see [`TrainingFailure`]).
 pub const TRAINING_FAILURES_FILE: &str = "training_failures.json";
+/// `walked.json` of a training folder: written when `--until-walks` stopped it (see [`Walked`]).
+pub const WALKED_FILE: &str = "walked.json";
+
+/// The first checked policy of a `--until-walks` training that walked in the twin: the run
+/// stopped there, and a resumed or repeated stage knows it is done.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walked {
+    /// The iteration whose checkpoint and `policy.onnx` walk.
+    pub iteration: usize,
+    /// Env steps and seconds of training (collection + learning) up to it, over the whole run
+    /// (a resumed run counts its earlier sessions); the walk checks' own time is apart.
+    pub env_steps: u64,
+    pub train_seconds: f64,
+    /// The check's words: the gait and SA's light.
+    pub summary: String,
+}
 
 /// What `anybipe train` writes at its end to `selection.json`: the selection score
 /// `c_e * E_train + sum(c_obs * obs)` and the run's state, for the loop's supervisor.

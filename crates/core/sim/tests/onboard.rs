@@ -264,3 +264,63 @@ fn passive_joints_start_at_the_keyframe_the_pose_came_from() {
         "{e}"
     );
 }
+
+#[test]
+fn a_flat_footed_model_without_a_keyframe_gets_bent_knees_flat_feet_and_the_humanoid_recipe() {
+    let d = scratch("onboard_bend");
+    let model = biped(&d, true);
+    // As vendors often ship them: no keyframe (qpos0 has straight legs) and motors on the ankles.
+    let mut xml = std::fs::read_to_string(&model).unwrap();
+    for (from, to) in [("<keyframe>", "</keyframe>"), ("<equality>", "</equality>")] {
+        let a = xml.find(from).unwrap();
+        let b = xml.find(to).unwrap() + to.len();
+        xml.replace_range(a..b, "");
+    }
+    let motors = "<motor name=\"l_ankle\" joint=\"l_ankle\" ctrlrange=\"-30 30\"/>\n    <motor name=\"r_ankle\" joint=\"r_ankle\" ctrlrange=\"-30 30\"/>\n  </actuator>";
+    xml = xml.replace("</actuator>", motors);
+    std::fs::write(&model, xml).unwrap();
+    let w = init(&model, &d.join("out")).unwrap();
+    let g = &w.guess;
+    assert!(g.pose_source.starts_with("qpos0"), "{}", g.pose_source);
+    let pose: Vec<(&str, f64)> = g
+        .joints
+        .iter()
+        .map(|j| (j.name.as_str(), j.default))
+        .collect();
+    // The knees bend the way their range allows (0..2.5), the hip and ankle pitch joints (axes
+    // parallel to the knee's) give half of it back each; the hip roll stays.
+    assert_eq!(
+        pose,
+        [
+            ("l_hip_roll", 0.0),
+            ("l_hip_pitch", -0.15),
+            ("l_knee", 0.3),
+            ("l_ankle", -0.15),
+            ("r_hip_roll", 0.0),
+            ("r_hip_pitch", -0.15),
+            ("r_knee", 0.3),
+            ("r_ankle", -0.15),
+        ]
+    );
+    assert!(
+        g.notes.iter().any(|n| n.contains("bends each knee")),
+        "{:?}",
+        g.notes
+    );
+    // The pitch axes are parallel, so hip + knee + ankle = 0 keeps each sole level; the base sits
+    // 0.3 (cos 0.15 - 1) x 2 = 6.7 mm lower than on straight legs (0.680 m).
+    let h = g.geometric_height;
+    assert!((h - 0.6733).abs() < 1e-3, "{h}");
+    assert!(w.settle.height < 0.68, "settled at {}", w.settle.height);
+    // A flat-footed robot's starter task is the humanoid recipe of tasks/h1_flat.toml.
+    let text = std::fs::read_to_string(&w.task_file).unwrap();
+    for key in [
+        "only_positive_rewards = true",
+        "gait_clock = true",
+        "schedule = \"fixed\"",
+        "use_data_augmentation = true",
+    ] {
+        assert!(text.contains(key), "{key} missing:\n{text}");
+    }
+    steps(&w.task_file);
+}

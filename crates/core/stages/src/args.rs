@@ -40,6 +40,16 @@ pub struct TrainArgs {
     /// and print the wall time, iterations and env steps it took (the time-to-walk benchmark).
     #[arg(long, value_name = "E_TRAIN")]
     pub until_success: Option<f32>,
+    /// Every --walk-check-every iterations, save a checkpoint and run its policy in the default
+    /// sim-to-sim twin (`anybipe eval`, in a child process); stop at the first one that walks
+    /// (no fall, at least 0.7 of the commanded forward speed) and print the training time,
+    /// iterations and env steps to it, with its SA light. Only with `--reward reference`: a run
+    /// that loads reward code is sandboxed and may not start the evaluation.
+    #[arg(long)]
+    pub until_walks: bool,
+    /// Iterations between the walk checks of --until-walks.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    pub walk_check_every: usize,
     /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
     #[arg(long)]
     pub cpu_limit: Option<u64>,
@@ -62,6 +72,8 @@ impl TrainArgs {
             threads: None,
             seed: None,
             until_success: None,
+            until_walks: false,
+            walk_check_every: 100,
             cpu_limit: None,
             memory_limit_gib: 64,
         }
@@ -350,6 +362,8 @@ impl Stage {
                 l.some("threads", a.threads);
                 l.some("seed", a.seed);
                 l.some("until-success", a.until_success);
+                l.switch("until-walks", a.until_walks);
+                l.value("walk-check-every", a.walk_check_every);
                 l.some("cpu-limit", a.cpu_limit);
                 l.value("memory-limit-gib", a.memory_limit_gib);
             }

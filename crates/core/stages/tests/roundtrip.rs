@@ -48,10 +48,16 @@ fn train() -> impl Strategy<Value = TrainArgs> {
             proptest::option::of(-1e6f32..1e6),
             proptest::option::of(any::<u64>()),
             any::<u64>(),
+            any::<bool>(),
+            any::<usize>(),
         ),
     )
         .prop_map(
-            |((task, reward, reference, out, resume), (it, envs, threads, seed), (u, cpu, mem))| {
+            |(
+                (task, reward, reference, out, resume),
+                (it, envs, threads, seed),
+                (u, cpu, mem, walks, every),
+            )| {
                 TrainArgs {
                     task,
                     reward,
@@ -63,6 +69,8 @@ fn train() -> impl Strategy<Value = TrainArgs> {
                     threads,
                     seed,
                     until_success: u,
+                    until_walks: walks,
+                    walk_check_every: every,
                     cpu_limit: cpu,
                     memory_limit_gib: mem,
                 }

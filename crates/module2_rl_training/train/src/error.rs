@@ -21,6 +21,8 @@ pub enum TrainError {
     Onnx(#[from] crate::onnx::OnnxError),
     #[error(transparent)]
     Tensorboard(#[from] crate::tensorboard::TbError),
+    #[error(transparent)]
+    RunFile(#[from] anybipe_runfiles::RunFileError),
     #[error("training diverged at iteration {iteration}: {what}")]
     Diverged { iteration: usize, what: String },
     #[error("the reward failed at iteration {iteration}: {what}")]

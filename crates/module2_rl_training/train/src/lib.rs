@@ -12,6 +12,7 @@ pub mod progress;
 pub mod reference;
 pub mod stop;
 pub mod trainer;
+pub mod walk;
 
 /// The event files live in `anybipe-tensorboard` (the report reads them too); their old paths.
 pub use anybipe_tensorboard::{reader as tensorboard_read, writer as tensorboard};

@@ -8,6 +8,7 @@ use crate::normalizer::Normalizer;
 use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
 use crate::reference::ReferencePolicy;
 use crate::tensorboard::EventWriter;
+use crate::walk::{WalkCheck, Walked};
 use anybipe_rewards::monitor;
 use anybipe_rewards::reflection::{Reflection, Sample, sample_iterations};
 use anybipe_sim::rng::Rng;
@@ -37,6 +38,9 @@ pub struct TrainOptions {
     /// Stop once the rolling E_train per episode (`mean_success`) reaches this value: the
     /// time-to-walk benchmark's threshold.
     pub until_success: Option<f32>,
+    /// With a walk check set ([`Trainer::set_walk_check`]): check every this many iterations
+    /// (a checkpoint is saved there too) and stop at the first policy that walks.
+    pub walk_check_every: Option<usize>,
 }
 
 /// Why a run ended before `max_iterations`.
@@ -49,6 +53,8 @@ pub enum EarlyStop {
         /// The threshold.
         threshold: f32,
     },
+    /// The policy of this iteration walks in the twin (`Summary::walked` says when).
+    Walks,
 }
 
 /// What one iteration measured.
@@ -93,6 +99,10 @@ pub struct Summary {
     pub reflection: Reflection,
     /// Why the run ended early, if it did (it still saved a checkpoint and the ONNX policy).
     pub early_stop: Option<EarlyStop>,
+    /// Seconds spent in walk checks this session (not in `total_seconds`).
+    pub walk_check_s: f64,
+    /// The first checked policy that walked.
+    pub walked: Option<Walked>,
 }
 
 /// Builds the teacher for the env and config a run has (after a resume, from the same spec).
@@ -131,6 +141,8 @@ pub struct Trainer {
     reflection: Reflection,
     /// Per-second episode means of the terms and monitor terms of the last iteration that ended episodes.
     last_means: Option<(Vec<f64>, Vec<f64>)>,
+    /// Who answers `--until-walks`' question (none: never asked).
+    walk_check: Option<Box<WalkCheck>>,
 }
 
 impl Trainer {
@@ -221,6 +233,7 @@ impl Trainer {
                 monitor::NAMES.iter().map(|n| n.to_string()).collect(),
             ),
             last_means: None,
+            walk_check: None,
             env,
             cfg,
             opts,
@@ -256,6 +269,12 @@ impl Trainer {
             )),
             self.cfg.to_toml()
         )
+    }
+
+    /// Stop at the first checkpoint (every `TrainOptions::walk_check_every` iterations) whose
+    /// policy `check` says walks.
+    pub fn set_walk_check(&mut self, check: Box<WalkCheck>) {
+        self.walk_check = Some(check);
     }
 
     /// Iterations completed so far.
@@ -301,13 +320,22 @@ impl Trainer {
                 summary.early_stop = Some(EarlyStop::Success { threshold });
             }
             let done = self.iteration == end || summary.early_stop.is_some();
-            if self.iteration.is_multiple_of(self.cfg.save_interval.max(1)) || done {
+            let check_due = self.walk_check.is_some()
+                && summary.early_stop.is_none()
+                && self
+                    .opts
+                    .walk_check_every
+                    .is_some_and(|n| self.iteration.is_multiple_of(n.max(1)));
+            if self.iteration.is_multiple_of(self.cfg.save_interval.max(1)) || done || check_due {
                 let path = self
                     .opts
                     .out_dir
                     .join(Checkpoint::file_name(self.iteration));
                 self.checkpoint().save(&path)?;
                 last_ckpt = Some(path);
+            }
+            if check_due {
+                self.check_walking(&mut summary)?;
             }
             summary.final_log = log;
             if summary.early_stop.is_some() {
@@ -324,6 +352,40 @@ impl Trainer {
         summary.onnx = Some(onnx);
         summary.reflection = self.reflection.clone();
         Ok(summary)
+    }
+
+    /// Exports this iteration's policy and asks the walk check about it; a policy that walks
+    /// ends the run here (its checkpoint is already saved).
+    fn check_walking(&mut self, summary: &mut Summary) -> Result<(), TrainError> {
+        let Some(check) = self.walk_check.as_mut() else {
+            return Ok(());
+        };
+        let t0 = Instant::now();
+        let onnx = crate::walk::policy_path(&self.opts.out_dir, self.iteration);
+        if let Some(dir) = onnx.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
+        }
+        crate::checkpoint::export_policy(
+            &onnx,
+            &self.ac,
+            &self.obs_norm,
+            &self.env.layout().policy,
+        )?;
+        let verdict = check(self.iteration, &onnx);
+        summary.walk_check_s += t0.elapsed().as_secs_f64();
+        if verdict.walks {
+            let walked = Walked {
+                iteration: self.iteration,
+                env_steps: self.total_steps,
+                train_seconds: self.total_seconds,
+                summary: verdict.summary,
+            };
+            let file = self.opts.out_dir.join(crate::walk::WALKED_FILE);
+            anybipe_runfiles::write_json(&file, &walked)?;
+            summary.early_stop = Some(EarlyStop::Walks);
+            summary.walked = Some(walked);
+        }
+        Ok(())
     }
 
     /// One iteration: rollout, returns, update, logs.

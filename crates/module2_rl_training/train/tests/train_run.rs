@@ -307,3 +307,65 @@ fn unknown_train_keys_are_errors_that_name_the_task_file() {
         "{err}"
     );
 }
+
+#[test]
+fn a_walk_check_stops_the_run_at_the_first_policy_that_walks_and_keeps_that_policy() {
+    let dir = out_dir("until_walks");
+    let asked = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let seen = asked.clone();
+    let mut t = Trainer::new(
+        small_env(""),
+        reward(),
+        None,
+        TrainOptions {
+            out_dir: dir.clone(),
+            max_iterations: Some(9),
+            walk_check_every: Some(3),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // The check the binary runs is a child `anybipe eval` (tested in the CLI's tests); here it
+    // answers by iteration, to pin down when the trainer asks and what it keeps.
+    t.set_walk_check(Box::new(move |it, onnx: &std::path::Path| {
+        seen.lock().unwrap().push((it, onnx.to_path_buf()));
+        anybipe_train::walk::WalkVerdict {
+            walks: it == 6,
+            summary: format!("answer at {it}"),
+        }
+    }));
+    let s = t.run(&mut |_| {}).unwrap();
+    let asked = asked.lock().unwrap().clone();
+    assert_eq!(
+        asked.iter().map(|(it, _)| *it).collect::<Vec<_>>(),
+        [3, 6],
+        "checked every 3 iterations until one walked"
+    );
+    assert_eq!(s.early_stop, Some(anybipe_train::EarlyStop::Walks));
+    let walked = s.walked.clone().unwrap();
+    assert_eq!(
+        (walked.iteration, walked.summary.as_str()),
+        (6, "answer at 6")
+    );
+    assert_eq!(walked.env_steps, 6 * 8 * 8);
+    assert!(walked.train_seconds > 0.0 && s.walk_check_s >= 0.0);
+    // walked.json tells a repeated or resumed stage that this run is done.
+    let file: anybipe_runfiles::Walked =
+        serde_json::from_slice(&std::fs::read(dir.join(anybipe_train::walk::WALKED_FILE)).unwrap())
+            .unwrap();
+    assert_eq!(file, walked);
+    // The checked policy is the run's policy, and its checkpoint was saved (save_interval is 2,
+    // so iteration 3 was saved only because it was checked).
+    assert_eq!(
+        std::fs::read(&asked[1].1).unwrap(),
+        std::fs::read(dir.join("policy.onnx")).unwrap()
+    );
+    assert_eq!(asked[1].1, anybipe_train::walk::policy_path(&dir, 6));
+    for it in [3, 6] {
+        assert!(dir.join(format!("model_{it}.ckpt")).exists(), "model_{it}");
+    }
+    assert!(
+        !dir.join("model_8.ckpt").exists(),
+        "it went on past the walking policy"
+    );
+}

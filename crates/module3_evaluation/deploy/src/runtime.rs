@@ -156,13 +156,8 @@ pub fn deploy(
                 },
             );
         }
-        if crate::runtime::interrupted() {
-            sup.stop(
-                t,
-                Fault::OperatorStop {
-                    how: "Ctrl-C".into(),
-                },
-            );
+        if let Some(how) = crate::runtime::interrupted() {
+            sup.stop(t, Fault::OperatorStop { how: how.into() });
         }
         // The command source is polled in every mode: a live one lost during the ramp is a
         // fault too (any doubt means damping).
@@ -344,24 +339,42 @@ fn event_of(tr: &Transition) -> Event {
     }
 }
 
-static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// The first signal [`catch_interrupt`] caught (0: none).
+static INTERRUPTED: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
 
-/// Whether an operator pressed Ctrl-C (after [`catch_interrupt`]).
-pub fn interrupted() -> bool {
-    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+/// How an operator stopped the run by a signal, if one did (after [`catch_interrupt`]): "Ctrl-C"
+/// for SIGINT, "SIGTERM" for SIGTERM.
+pub fn interrupted() -> Option<&'static str> {
+    match INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+        0 => None,
+        libc::SIGTERM => Some("SIGTERM"),
+        _ => Some("Ctrl-C"),
+    }
 }
 
-/// Marks Ctrl-C (SIGINT) as an operator stop instead of ending the process: the runtime then
-/// sends damping and closes its log.
+/// Marks Ctrl-C (SIGINT) and SIGTERM (`timeout`, systemd, a scheduler) as an operator stop
+/// instead of ending the process: the runtime then sends damping and closes its log. However many
+/// copies arrive (`timeout` signals the process and then its process group; an operator presses
+/// Ctrl-C again), they are one stop and none ends the process: on a robot, damping comes first
+/// (issue 28). Only SIGKILL or SIGQUIT end it at once.
 pub fn catch_interrupt() {
-    extern "C" fn on_sigint(_: libc::c_int) {
-        INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(
-            libc::SIGINT,
-            on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
+    extern "C" fn on_signal(signal: libc::c_int) {
+        // The first signal names the stop; later copies change nothing.
+        let _ = INTERRUPTED.compare_exchange(
+            0,
+            signal,
+            std::sync::atomic::Ordering::SeqCst,
+            std::sync::atomic::Ordering::SeqCst,
         );
+    }
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only touches an atomic, which is async-signal-safe; glibc's
+        // signal(2) keeps the handler installed (BSD semantics), so every copy reaches it.
+        unsafe {
+            libc::signal(
+                signal,
+                on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            );
+        }
     }
 }

@@ -53,7 +53,7 @@ pub enum Fault {
     Tilt { tilt: f64, limit: f64 },
     /// The policy could not be run (inference failed).
     PolicyFailed { message: String },
-    /// An operator stopped the robot (Ctrl-C, the stop file, a key, a gamepad button).
+    /// An operator stopped the robot (Ctrl-C or SIGTERM, the stop file, a key, a gamepad button).
     OperatorStop { how: String },
     /// The live command source went silent (the keyboard's input closed, the gamepad gone).
     CommandLost { source: String, cause: String },

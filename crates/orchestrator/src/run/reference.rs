@@ -2,8 +2,9 @@
 //! twin, evaluated there as the first iteration's teacher and the report's baseline.
 use super::{RunError, Runner, Watched, read_json, selection, trained_to};
 use crate::manifest::{CandidateRecord, LOGS_DIR, REFERENCE_DIR, Training};
-use anybipe_runfiles::POLICY_FILE;
 use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation};
+use anybipe_runfiles::{POLICY_FILE, WALKED_FILE};
+use anybipe_stages::Stage;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -11,102 +12,101 @@ impl Runner<'_> {
     /// R_ref first: the robot's human-engineered reward (pulled by the user's reference `pi_ref`,
     /// if any) trained alone on all the run's threads, its policy evaluated in the twin with SA
     /// (twin only: R_ref is the baseline, not a candidate for a robot). With
-    /// `reference_until_walks`, a policy that does not walk yet trains on in steps of a sixth of
-    /// R_ref's length, up to half as long again: the first iteration's teacher must walk.
-    /// Returns its record and its last evaluation's folder (`reference/eval_<iteration>`).
+    /// `reference_until_walks` it trains with `anybipe train --until-walks`: a checkpoint every
+    /// sixth of R_ref's length runs in the twin and the training stops at the first that walks,
+    /// up to half as long again: the first iteration's teacher must walk, and need not train on
+    /// once it does. Returns its record and its evaluation's folder (`reference/eval_<iteration>`).
     pub(super) fn reference_stage(
         &mut self,
         pi_ref: Option<&str>,
     ) -> Result<(CandidateRecord, PathBuf), RunError> {
         let dir = self.out.join(REFERENCE_DIR);
         let length = self.cfg.reference_target();
-        let step = (length / 6).max(1);
-        let most = if self.cfg.reference_until_walks {
-            length + length / 2
+        let (most, check_every) = if self.cfg.reference_until_walks {
+            (length + length / 2, Some((length / 6).max(1)))
         } else {
-            length
+            (length, None)
         };
-        let mut target = length;
-        loop {
-            self.train_reference(&dir, target, pi_ref)?;
-            let eval = dir.join(format!("eval_{target}"));
-            let file = eval.join(EVALUATION_FILE);
-            let mut error = None;
-            // A folder trained past `target` without its evaluation went on because it did not
-            // walk there; the policy of that iteration is gone, so it is not evaluated again.
-            if !file.exists() && trained_to(&dir) == target {
-                (self.observer).event(&format!(
-                    "reference reward: twin evaluation and SA of its policy at iteration {target}"
-                ));
-                let job = self.eval_job(
-                    &format!("eval_reference_{target}"),
-                    &dir.join(POLICY_FILE),
-                    Path::new("reference"),
-                    &eval,
-                    &[],
-                    &self.out.join(LOGS_DIR),
-                );
-                let what = Watched::stage(None, "eval", Some("reference"));
-                let (outcome, _) = self.run_one(job, what);
-                if !outcome.is_success() {
-                    error = Some(format!("evaluation failed: {}", outcome.describe()));
-                }
-            }
-            let ev = read_json::<Evaluation>(&file).ok();
-            let gait = ev.as_ref().and_then(|e| e.gait());
-            let moved = gait.map_or("was not measured in the twin".into(), |g| g.describe());
-            if !gait.is_some_and(|g| g.walks()) && target + step <= most {
-                (self.observer).event(&format!(
-                    "reference reward: at iteration {target} it {moved}: training on to {}",
-                    target + step
-                ));
-                target += step;
-                continue;
-            }
-            let sel = selection(&dir)?;
-            let record = CandidateRecord {
-                name: "reference".into(),
-                category: "reference".into(),
-                trained_to: sel.iteration,
-                e_train: Some(sel.e_train),
-                score: Some(sel.score),
-                training: Training::Complete,
-                light: ev
-                    .as_ref()
-                    .map(Evaluation::light)
-                    .filter(|_| error.is_none()),
-                evaluation_error: error,
-                reality: None,
-                gait,
-            };
+        self.train_reference(&dir, most, pi_ref, check_every)?;
+        let target = trained_to(&dir);
+        let eval = dir.join(format!("eval_{target}"));
+        let file = eval.join(EVALUATION_FILE);
+        let mut error = None;
+        if !file.exists() {
             (self.observer).event(&format!(
-                "reference reward: iteration {target}, SA {}, it {moved}",
-                record.light_text().as_deref().unwrap_or("not evaluated"),
+                "reference reward: twin evaluation and SA of its policy at iteration {target}"
             ));
-            // The video of the evaluation the report shows (not of the stretches before it).
-            self.render_twin(None, "reference", &eval, &self.out.join(LOGS_DIR));
-            return Ok((record, eval));
+            let job = self.eval_job(
+                &format!("eval_reference_{target}"),
+                &dir.join(POLICY_FILE),
+                Path::new("reference"),
+                &eval,
+                &[],
+                &self.out.join(LOGS_DIR),
+            );
+            let what = Watched::stage(None, "eval", Some("reference"));
+            let (outcome, _) = self.run_one(job, what);
+            if !outcome.is_success() {
+                error = Some(format!("evaluation failed: {}", outcome.describe()));
+            }
         }
+        let ev = read_json::<Evaluation>(&file).ok();
+        let gait = ev.as_ref().and_then(|e| e.gait());
+        let moved = gait.map_or("was not measured in the twin".into(), |g| g.describe());
+        let sel = selection(&dir)?;
+        let record = CandidateRecord {
+            name: "reference".into(),
+            category: "reference".into(),
+            trained_to: sel.iteration,
+            e_train: Some(sel.e_train),
+            score: Some(sel.score),
+            training: Training::Complete,
+            light: ev
+                .as_ref()
+                .map(Evaluation::light)
+                .filter(|_| error.is_none()),
+            evaluation_error: error,
+            reality: None,
+            gait,
+        };
+        (self.observer).event(&format!(
+            "reference reward: iteration {target}, SA {}, it {moved}",
+            record.light_text().as_deref().unwrap_or("not evaluated"),
+        ));
+        // The video of the evaluation the report shows.
+        self.render_twin(None, "reference", &eval, &self.out.join(LOGS_DIR));
+        Ok((record, eval))
     }
 
-    /// Trains R_ref to `target` (nothing when it is there).
+    /// Trains R_ref to `target`, or with `check_every` until its policy walks (nothing when it
+    /// is there, or walked: `walked.json`).
     pub(super) fn train_reference(
         &mut self,
         dir: &Path,
         target: usize,
         pi_ref: Option<&str>,
+        check_every: Option<usize>,
     ) -> Result<(), RunError> {
         let from = trained_to(dir);
-        if from >= target {
+        if from >= target || dir.join(WALKED_FILE).exists() {
             return Ok(());
         }
-        (self.observer).event(&format!("reference reward: training to iteration {target}"));
+        (self.observer).event(&match check_every {
+            Some(n) => format!(
+                "reference reward: training until its policy walks in the twin (checked every {n} iterations), at most to iteration {target}"
+            ),
+            None => format!("reference reward: training to iteration {target}"),
+        });
         // It trains alone; training is deterministic at any thread count.
         let threads = match self.cfg.reference_threads {
             0 => self.scheduler.capacity().max(1),
             n => n,
         };
-        let stage = self.train_stage("reference", dir, target, pi_ref, threads);
+        let mut stage = self.train_stage("reference", dir, target, pi_ref, threads);
+        if let (Stage::Train(a), Some(n)) = (&mut stage, check_every) {
+            a.until_walks = true;
+            a.walk_check_every = n;
+        }
         let what = Watched {
             dir: Some(dir.to_path_buf()),
             from,

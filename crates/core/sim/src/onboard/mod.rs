@@ -7,6 +7,7 @@
 //! also what picks the generic reference reward), [`settle`] measures the standing height under PD
 //! in MuJoCo, [`render`] writes the two TOML files.
 pub mod feet;
+mod pose;
 mod render;
 pub mod settle;
 pub mod tree;

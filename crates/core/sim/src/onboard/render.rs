@@ -1,5 +1,6 @@
 //! The two files `init` writes, as TOML text with comments that say what was guessed, and the
 //! compact table it prints. Written by hand (not serialised) so the comments stay beside the keys.
+use super::feet::FootShape;
 use super::settle::Settled;
 use super::tree::Guess;
 use std::fmt::Write;
@@ -122,12 +123,22 @@ pub fn robot_toml(name: &str, model: &Path, g: &Guess, height: f64) -> String {
     s
 }
 
-/// The starter task `<name>_flat.toml`: flat ground, legged_gym's defaults, the model's own step.
+/// The starter task `<name>_flat.toml`: flat ground, legged_gym's defaults, the model's own step;
+/// a flat-footed robot (a humanoid) gets the humanoid recipe of the shipped `tasks/h1_flat.toml`
+/// (`docs/results/humanoids.md`): clipped rewards, forward-biased commands, a gait clock and no
+/// base velocity in the policy's observation, milder pushes, small networks, a fixed learning
+/// rate and mirror augmentation.
 pub fn task_toml(name: &str, g: &Guess) -> String {
+    let humanoid = g.foot_shape == FootShape::Flat;
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# Starter task written by `anybipe init`: flat ground, legged_gym defaults."
+        "# Starter task written by `anybipe init`: flat ground, legged_gym defaults{}.",
+        if humanoid {
+            ", the humanoid recipe of tasks/h1_flat.toml (docs/results/humanoids.md)"
+        } else {
+            ""
+        }
     );
     let _ = writeln!(s, "name = \"{name}_flat\"");
     let _ = writeln!(
@@ -143,19 +154,71 @@ pub fn task_toml(name: &str, g: &Guess) -> String {
         "# sim_dt is left to the model's own timestep ({} s); decimation gives a 50 Hz policy.",
         g.timestep
     );
+    if humanoid {
+        let _ = writeln!(
+            s,
+            "# A falling humanoid's penalties outweigh its rewards: clipped at zero, ending early never pays."
+        );
+        let _ = writeln!(s, "only_positive_rewards = true");
+    }
     let _ = writeln!(s);
     let _ = writeln!(s, "[commands]");
-    let _ = writeln!(s, "lin_vel_x = [-1.0, 1.0]");
-    let _ = writeln!(s, "lin_vel_y = [-0.5, 0.5]");
-    let _ = writeln!(s, "ang_vel_yaw = [-1.0, 1.0]");
+    if humanoid {
+        let _ = writeln!(s, "heading_command = false");
+        let _ = writeln!(s, "lin_vel_x = [0.0, 1.0]");
+        let _ = writeln!(s, "lin_vel_y = [-0.3, 0.3]");
+        let _ = writeln!(s, "ang_vel_yaw = [-1.0, 1.0]");
+        let _ = writeln!(s, "standing_share = 0.1");
+        let _ = writeln!(s);
+        let _ = writeln!(s, "[observations]");
+        let _ = writeln!(s, "base_lin_vel = false");
+        let _ = writeln!(s, "gait_clock = true");
+        let _ = writeln!(s, "gait_period = 0.8");
+        let _ = writeln!(s, "height_samples = false");
+    } else {
+        let _ = writeln!(s, "lin_vel_x = [-1.0, 1.0]");
+        let _ = writeln!(s, "lin_vel_y = [-0.5, 0.5]");
+        let _ = writeln!(s, "ang_vel_yaw = [-1.0, 1.0]");
+    }
     let _ = writeln!(s);
     let _ = writeln!(s, "[terminations]");
     let _ = writeln!(s, "max_tilt = 1.0");
+    if humanoid {
+        let _ = writeln!(s, "min_base_height = {:.2}", 0.5 * g.geometric_height);
+        let _ = writeln!(s);
+        let _ = writeln!(s, "[domain_rand]");
+        let _ = writeln!(
+            s,
+            "push = {{ enabled = true, interval_s = 8.0, max_vel_xy = 1.0 }}"
+        );
+    }
     let _ = writeln!(s);
     let _ = writeln!(s, "[terrain]");
     let _ = writeln!(s, "kind = \"flat\"");
+    if humanoid {
+        s.push_str(HUMANOID_TRAIN);
+    }
     s
 }
+
+/// The `[train]` section of the humanoid recipe (the shipped `tasks/h1_flat.toml`'s).
+const HUMANOID_TRAIN: &str = "
+[train]
+save_interval = 50
+
+[train.policy]
+init_noise_std = 0.5
+actor_hidden_dims = [128, 128, 128]
+critic_hidden_dims = [128, 128, 128]
+
+[train.algorithm]
+schedule = \"fixed\"
+learning_rate = 1.0e-3
+num_learning_epochs = 3
+
+[train.algorithm.symmetry_cfg]
+use_data_augmentation = true
+";
 
 /// The compact table `init` prints: every guess and where it came from.
 pub fn summary(g: &Guess, settled: &Settled) -> String {

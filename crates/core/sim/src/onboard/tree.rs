@@ -109,7 +109,7 @@ pub fn compile(path: &Path) -> Result<MjModel, OnboardError> {
 }
 
 /// Whether body `b` lies in the subtree of `root` (itself included).
-fn under(m: &MjModel, mut b: usize, root: usize) -> bool {
+pub(super) fn under(m: &MjModel, mut b: usize, root: usize) -> bool {
     loop {
         if b == root {
             return true;
@@ -385,6 +385,43 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
             path: path.into(),
             reason: "no actuated joint lies on a chain from the base to a foot".into(),
         });
+    }
+    // No keyframe and straight legs: propose bent knees, and measure the height there.
+    let mut height = height;
+    let straight = pose_keyframe.is_none()
+        && !pose_source.starts_with("keyframe")
+        && joints.iter().all(|j| j.default.abs() < 1e-6);
+    if straight {
+        let legs: Vec<super::pose::LegJoint> = actuated
+            .iter()
+            .filter(|(j, _)| leg_joint(*j))
+            .map(|&(j, _)| super::pose::LegJoint {
+                id: j,
+                name: m.id_to_name(MjtObjBase::mjOBJ_JOINT, j).unwrap_or(""),
+                range: m.jnt_limited()[j].then(|| m.jnt_range()[j]),
+            })
+            .collect();
+        if let Some(bend) = super::pose::bend_knees(&m, &data, &legs) {
+            for &(j, q) in &bend {
+                qpos[m.jnt_qposadr()[j] as usize] = q;
+                let name = joint(j);
+                if let Some(g) = joints.iter_mut().find(|g| g.name == name) {
+                    g.default = q;
+                }
+            }
+            data.qpos_mut().copy_from_slice(&qpos);
+            data.kinematics();
+            let lowest_foot = (0..m.ffi().ngeom as usize)
+                .filter(|&g| feet.contains(&(m.geom_bodyid()[g] as usize)) && is_collision(&m, g))
+                .map(|g| lowest_point(&m, &data, g))
+                .fold(f64::INFINITY, f64::min);
+            height = data.xpos()[base][2] - lowest_foot;
+            notes.push(format!(
+                "the model has no keyframe and straight legs: the default pose bends each knee {:.2} rad the way its range allows, and its hip and ankle pitch joints {:.2} rad back, so the feet stay flat (a straight-legged stance can neither lower nor push off); check it with `anybipe sim`",
+                super::pose::KNEE_BEND,
+                super::pose::KNEE_BEND / 2.0
+            ));
+        }
     }
     if joints
         .iter()
