@@ -108,18 +108,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
     {
         bail!("--until-success {u}: E_train per episode lies in (0, 1]");
     }
-    let selection = SelectionConfig::from_task(&path, task.selection.as_ref())?;
-    let reward = reward_for(&args, &task, &robot)?;
+    // Refused before a reward file is compiled: the sandboxed run could not start the checks.
     if args.until_walks {
         if args.loads_candidate_code() {
             bail!(
                 "--until-walks: a run with a reward file is sandboxed and may not start the twin's evaluation; train with --reward reference, or evaluate its checkpoints with `anybipe export` and `anybipe eval`"
             );
         }
-        if args.walk_check_every == 0 {
+        if args.walk_check_every == Some(0) {
             bail!("--walk-check-every 0: give the iterations between walk checks (at least 1)");
         }
     }
+    let selection = SelectionConfig::from_task(&path, task.selection.as_ref())?;
+    let reward = reward_for(&args, &task, &robot)?;
     // Ctrl-C or `timeout` ends the iteration under way, then checkpoints and exports the policy
     // (installed after the sandbox: its watcher is a thread; a signal before this, during the
     // reward's compilation, ends a process that has nothing to save yet).
@@ -144,7 +145,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         stop_after: None,
         max_iterations: args.iterations,
         until_success: args.until_success,
-        walk_check_every: args.until_walks.then_some(args.walk_check_every),
+        walk_check_every: args.until_walks.then(|| {
+            args.walk_check_every
+                .unwrap_or(anybipe_stages::WALK_CHECK_EVERY)
+        }),
     };
     let mut trainer = Trainer::new(
         env,

@@ -47,9 +47,9 @@ pub struct TrainArgs {
     /// that loads reward code is sandboxed and may not start the evaluation.
     #[arg(long)]
     pub until_walks: bool,
-    /// Iterations between the walk checks of --until-walks.
-    #[arg(long, default_value_t = 100, value_name = "N")]
-    pub walk_check_every: usize,
+    /// Iterations between the walk checks of --until-walks (default 100).
+    #[arg(long, value_name = "N")]
+    pub walk_check_every: Option<usize>,
     /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
     #[arg(long)]
     pub cpu_limit: Option<u64>,
@@ -57,6 +57,9 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 64)]
     pub memory_limit_gib: u64,
 }
+
+/// Iterations between the walk checks of `--until-walks` when `--walk-check-every` is not given.
+pub const WALK_CHECK_EVERY: usize = 100;
 
 impl TrainArgs {
     /// A training of `reward` into `out` with every other argument at its default.
@@ -73,7 +76,7 @@ impl TrainArgs {
             seed: None,
             until_success: None,
             until_walks: false,
-            walk_check_every: 100,
+            walk_check_every: None,
             cpu_limit: None,
             memory_limit_gib: 64,
         }
@@ -363,7 +366,7 @@ impl Stage {
                 l.some("seed", a.seed);
                 l.some("until-success", a.until_success);
                 l.switch("until-walks", a.until_walks);
-                l.value("walk-check-every", a.walk_check_every);
+                l.some("walk-check-every", a.walk_check_every);
                 l.some("cpu-limit", a.cpu_limit);
                 l.value("memory-limit-gib", a.memory_limit_gib);
             }

@@ -5,4 +5,4 @@
 pub mod args;
 pub mod env;
 
-pub use args::{DesignArgs, EvalArgs, RenderArgs, Stage, TrainArgs};
+pub use args::{DesignArgs, EvalArgs, RenderArgs, Stage, TrainArgs, WALK_CHECK_EVERY};

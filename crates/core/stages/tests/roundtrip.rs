@@ -49,7 +49,7 @@ fn train() -> impl Strategy<Value = TrainArgs> {
             proptest::option::of(any::<u64>()),
             any::<u64>(),
             any::<bool>(),
-            any::<usize>(),
+            proptest::option::of(any::<usize>()),
         ),
     )
         .prop_map(

@@ -105,7 +105,7 @@ impl Runner<'_> {
         let mut stage = self.train_stage("reference", dir, target, pi_ref, threads);
         if let (Stage::Train(a), Some(n)) = (&mut stage, check_every) {
             a.until_walks = true;
-            a.walk_check_every = n;
+            a.walk_check_every = Some(n);
         }
         let what = Watched {
             dir: Some(dir.to_path_buf()),
