@@ -183,11 +183,14 @@ fn wait_exit(child: &mut Child, within: Duration) -> Option<ExitStatus> {
 #[test]
 fn a_second_signal_after_the_message_quits_at_once_and_names_what_it_drops() {
     let out = tmp("stop_deliberate");
-    // Iterations of about 2.5 s (256 envs on one thread): the stop is announced (after
-    // `stop::SETTLE`, 0.25 s) long before the one under way ends.
-    let mut child = spawn_training(&out, "256");
+    // Iterations of 2 to 5 s (512 envs on one thread, idle or busy core): the stop is announced
+    // (after `stop::SETTLE`, 0.25 s) long before the one under way ends.
+    let mut child = spawn_training(&out, "512");
     let lines = stderr_lines(&mut child);
     wait_started(&out, &mut child);
+    // `progress.json` is written just before the trainer looks for a request: a signal that
+    // early would stop it after iteration 1, before any announcement. Be inside iteration 2.
+    std::thread::sleep(Duration::from_millis(200));
     let pid = child.id() as i32;
     send(pid, libc::SIGINT);
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -198,7 +201,8 @@ fn a_second_signal_after_the_message_quits_at_once_and_names_what_it_drops() {
             Ok(l) => seen.push_str(&l),
             Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
                 let _ = child.kill();
-                panic!("no announcement of the stop:\n{seen}");
+                let (status, text) = all_output(child);
+                panic!("no announcement of the stop ({status}):\n{seen}{text}");
             }
         }
     };
