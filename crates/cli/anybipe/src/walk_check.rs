@@ -56,12 +56,9 @@ fn check(task: &Path, out: &Path, iteration: usize, onnx: &Path) -> WalkVerdict 
         Err(e) => return failed(format!("starting the evaluation: {e}")),
     }
     let file = dir.join(EVALUATION_FILE);
-    let eval: Evaluation = match std::fs::read(&file)
-        .map_err(|e| e.to_string())
-        .and_then(|b| serde_json::from_slice(&b).map_err(|e| e.to_string()))
-    {
+    let eval: Evaluation = match anybipe_runfiles::read_json(&file) {
         Ok(e) => e,
-        Err(e) => return failed(format!("reading {}: {e}", file.display())),
+        Err(e) => return failed(e.to_string()),
     };
     match eval.gait() {
         Some(gait) => WalkVerdict {

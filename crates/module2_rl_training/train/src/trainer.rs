@@ -357,20 +357,15 @@ impl Trainer {
     /// Exports this iteration's policy and asks the walk check about it; a policy that walks
     /// ends the run here (its checkpoint is already saved).
     fn check_walking(&mut self, summary: &mut Summary) -> Result<(), TrainError> {
-        let Some(check) = self.walk_check.as_mut() else {
-            return Ok(());
-        };
         let t0 = Instant::now();
         let onnx = crate::walk::policy_path(&self.opts.out_dir, self.iteration);
         if let Some(dir) = onnx.parent() {
             std::fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
         }
-        crate::checkpoint::export_policy(
-            &onnx,
-            &self.ac,
-            &self.obs_norm,
-            &self.env.layout().policy,
-        )?;
+        self.export_onnx(&onnx)?;
+        let Some(check) = self.walk_check.as_mut() else {
+            return Ok(());
+        };
         let verdict = check(self.iteration, &onnx);
         summary.walk_check_s += t0.elapsed().as_secs_f64();
         if verdict.walks {

@@ -196,29 +196,18 @@ pub fn task_toml(name: &str, g: &Guess) -> String {
     let _ = writeln!(s, "[terrain]");
     let _ = writeln!(s, "kind = \"flat\"");
     if humanoid {
-        s.push_str(HUMANOID_TRAIN);
+        s.push_str(humanoid_train());
     }
     s
 }
 
-/// The `[train]` section of the humanoid recipe (the shipped `tasks/h1_flat.toml`'s).
-const HUMANOID_TRAIN: &str = "
-[train]
-save_interval = 50
+/// The shipped humanoid task, whose `[train]` section (its last) is the recipe's: one copy.
+const H1_TASK: &str = include_str!("../../../../../tasks/h1_flat.toml");
 
-[train.policy]
-init_noise_std = 0.5
-actor_hidden_dims = [128, 128, 128]
-critic_hidden_dims = [128, 128, 128]
-
-[train.algorithm]
-schedule = \"fixed\"
-learning_rate = 1.0e-3
-num_learning_epochs = 3
-
-[train.algorithm.symmetry_cfg]
-use_data_augmentation = true
-";
+/// The `[train]` section of the humanoid recipe, as `tasks/h1_flat.toml` has it.
+fn humanoid_train() -> &'static str {
+    H1_TASK.find("\n[train]\n").map_or("", |i| &H1_TASK[i..])
+}
 
 /// The compact table `init` prints: every guess and where it came from.
 pub fn summary(g: &Guess, settled: &Settled) -> String {

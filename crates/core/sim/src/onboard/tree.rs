@@ -388,9 +388,8 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
     }
     // No keyframe and straight legs: propose bent knees, and measure the height there.
     let mut height = height;
-    let straight = pose_keyframe.is_none()
-        && !pose_source.starts_with("keyframe")
-        && joints.iter().all(|j| j.default.abs() < 1e-6);
+    // `default_qpos` takes a keyframe whenever the model has one.
+    let straight = m.ffi().nkey == 0 && joints.iter().all(|j| j.default.abs() < 1e-6);
     if straight {
         let legs: Vec<super::pose::LegJoint> = actuated
             .iter()
