@@ -13,9 +13,14 @@
 //! `idle` is the share of the threads' wall time spent outside the envs' own work (waiting for
 //! each other, the serial part of a step).
 //!
+//! `locks`: for each shipped task with locked joints, the raw loop on one thread over the model
+//! with its locked joints welded (deleted, as every task builds it) and held by equality
+//! constraints (the same pose), rounds alternating; the ratio is welded over equality.
+//!
 //! Run: `cargo bench -p anybipe-sim --bench env_step [envs] [steps per round] [rounds]`
-//! (`BENCH_TASK=pointfoot_rough` for one task).
-use anybipe_sim::{LocomotionEnv, TaskConfig};
+//! (`BENCH_TASK=pointfoot_rough` for one task, `BENCH_TASK=locks` for the locks only).
+use anybipe_sim::model::Locks;
+use anybipe_sim::{LocomotionEnv, RobotModel, TaskConfig, Terrain};
 use mujoco_rs::prelude::*;
 use rayon::prelude::*;
 use std::path::Path;
@@ -28,38 +33,99 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 type Data = MjData<std::sync::Arc<MjModel>>;
 
+/// One raw control step of one env: PD to the default pose held over `dec` physics steps, and a
+/// reset when the base has fallen.
+fn raw_step(robot: &RobotModel, dec: usize, d: &mut Data) {
+    for j in &robot.joints {
+        let tau = j.kp * (j.default - d.qpos()[j.qpos_adr]) - j.kd * d.qvel()[j.dof_adr];
+        d.ctrl_mut()[j.actuator] = tau.clamp(-j.torque_limit, j.torque_limit);
+    }
+    for _ in 0..dec {
+        d.step();
+    }
+    if d.qpos()[robot.base_qpos_adr + 2] < 0.5 * robot.robot.nominal_base_height {
+        init_on(robot, d);
+    }
+}
+
 fn raw_round(
     env: &LocomotionEnv,
     datas: &mut [Data],
     pool: &rayon::ThreadPool,
     steps: usize,
 ) -> f64 {
-    let robot = env.robot();
     let dec = env.task().env.decimation;
-    let nominal = robot.robot.nominal_base_height;
     let start = Instant::now();
     pool.install(|| {
         for _ in 0..steps {
-            datas.par_iter_mut().for_each(|d| {
-                for j in &robot.joints {
-                    let tau =
-                        j.kp * (j.default - d.qpos()[j.qpos_adr]) - j.kd * d.qvel()[j.dof_adr];
-                    d.ctrl_mut()[j.actuator] = tau.clamp(-j.torque_limit, j.torque_limit);
-                }
-                for _ in 0..dec {
-                    d.step();
-                }
-                if d.qpos()[robot.base_qpos_adr + 2] < 0.5 * nominal {
-                    init(env, d);
-                }
-            })
+            datas
+                .par_iter_mut()
+                .for_each(|d| raw_step(env.robot(), dec, d))
         }
     });
     (steps * datas.len()) as f64 / start.elapsed().as_secs_f64()
 }
 
+/// Env-steps/s of `steps` raw control steps of `datas` on this thread.
+fn locks_round(robot: &RobotModel, dec: usize, datas: &mut [Data], steps: usize) -> f64 {
+    let start = Instant::now();
+    for _ in 0..steps {
+        for d in datas.iter_mut() {
+            raw_step(robot, dec, d);
+        }
+    }
+    (steps * datas.len()) as f64 / start.elapsed().as_secs_f64()
+}
+
+fn locks(root: &Path, envs: usize, steps: usize, rounds: usize) {
+    println!("\nlocked joints, raw physics on 1 thread: welded (deleted) against equality-held");
+    println!(
+        "{:<16} {:>6} {:>14} {:>14} {:>8}",
+        "task", "locked", "welded step/s", "equality st/s", "ratio"
+    );
+    for task in ["h1_flat", "humanoid12_flat"] {
+        let (t, r) = TaskConfig::load(&root.join(format!("{task}.toml"))).expect("shipped task");
+        if r.locked_joints.is_empty() {
+            continue;
+        }
+        let terrain = Terrain::new(&t.terrain);
+        let build = |locks| {
+            let mut m = RobotModel::build_with(&t, &r, &terrain, locks).expect("model builds");
+            let mut raw = (*m.model).clone();
+            anybipe_sim::model::skip_unused_physics(&mut raw);
+            m.model = std::sync::Arc::new(raw);
+            let mut datas: Vec<Data> = (0..envs).map(|_| MjData::new(m.model.clone())).collect();
+            datas.iter_mut().for_each(|d| init_on(&m, d));
+            (m, datas)
+        };
+        let (weld, mut wd) = build(Locks::Weld);
+        let (eq, mut ed) = build(Locks::Equality);
+        let dec = t.env.decimation;
+        locks_round(&weld, dec, &mut wd, steps / 5 + 1);
+        locks_round(&eq, dec, &mut ed, steps / 5 + 1);
+        let (mut ws, mut es, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..rounds {
+            let w = locks_round(&weld, dec, &mut wd, steps);
+            let e = locks_round(&eq, dec, &mut ed, steps);
+            ws.push(w);
+            es.push(e);
+            ratios.push(w / e);
+        }
+        println!(
+            "{task:<16} {:>6} {:>14.0} {:>14.0} {:>7.2}x",
+            r.locked_joints.len(),
+            median(ws),
+            median(es),
+            median(ratios)
+        );
+    }
+}
+
 fn init(env: &LocomotionEnv, d: &mut Data) {
-    let robot = env.robot();
+    init_on(env.robot(), d)
+}
+
+fn init_on(robot: &RobotModel, d: &mut Data) {
     d.reset();
     d.qpos_mut()[robot.base_qpos_adr + 2] = robot.robot.nominal_base_height + 0.01;
     for j in &robot.joints {
@@ -149,5 +215,8 @@ fn main() {
                 median(idles) * 100.0
             );
         }
+    }
+    if std::env::var("BENCH_TASK").map_or(true, |only| only == "locks") {
+        locks(&root, envs, steps, rounds);
     }
 }

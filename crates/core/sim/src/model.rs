@@ -1,6 +1,11 @@
 //! Builds the MuJoCo model of a task: the robot (MJCF or URDF) plus floating base, torque motors,
 //! locked joints and the terrain, all through MuJoCo's model editing, and resolves every name in the
 //! robot file to an index.
+//!
+//! Locked joints are welded: deleted from the model, so that their bodies ride rigidly at the
+//! joints' `qpos0`. An equality constraint per joint holds the same pose, but it adds degrees of
+//! freedom and constraint rows to every physics step (about half the cost of a 12-of-21-DoF
+//! humanoid's step; `cargo bench -p anybipe-sim --bench env_step`).
 use crate::config::{RobotConfig, TaskConfig};
 use crate::error::{Result, SimError};
 use crate::terrain::Terrain;
@@ -103,9 +108,30 @@ fn common_prefix(a: &str, b: &str) -> usize {
     a.chars().zip(b.chars()).take_while(|(x, y)| x == y).count()
 }
 
+/// How the robot file's `locked_joints` are held still.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Locks {
+    /// Deleted from the model (with their motors, joint sensors and keyframe entries): the bodies
+    /// are welded at the joints' `qpos0`. What every task uses.
+    Weld,
+    /// Kept, each held at `qpos0` by a joint equality constraint: the same pose, at a higher
+    /// physics cost. For the benchmark that measures the difference.
+    Equality,
+}
+
 impl RobotModel {
-    /// Builds the task's model: robot, floating base, motors, locks and terrain.
+    /// Builds the task's model: robot, floating base, motors, welded locks and terrain.
     pub fn build(task: &TaskConfig, robot: &RobotConfig, terrain: &Terrain) -> Result<Self> {
+        Self::build_with(task, robot, terrain, Locks::Weld)
+    }
+
+    /// [`RobotModel::build`] with a choice of how locked joints are held.
+    pub fn build_with(
+        task: &TaskConfig,
+        robot: &RobotConfig,
+        terrain: &Terrain,
+        locks: Locks,
+    ) -> Result<Self> {
         let model_path = robot.model_path();
         if !model_path.is_file() {
             return Err(SimError::invalid(
@@ -226,10 +252,16 @@ impl RobotModel {
             act.ctrlrange_mut().copy_from_slice(&[-limit, limit]);
             act.set_ctrllimited(mujoco_rs::mujoco_c::mjtLimited::mjLIMITED_TRUE);
         }
-        for name in &robot.locked_joints {
-            let eq = spec.add_equality().with_type(mjtEq::mjEQ_JOINT);
-            eq.set_name1(name);
-            eq.data_mut()[..5].copy_from_slice(&[0.0; 5]);
+        match locks {
+            Locks::Weld => weld(&mut spec, &plain, &robot.locked_joints)
+                .map_err(|e| model_error(&model_path, e))?,
+            Locks::Equality => {
+                for name in &robot.locked_joints {
+                    let eq = spec.add_equality().with_type(mjtEq::mjEQ_JOINT);
+                    eq.set_name1(name);
+                    eq.data_mut()[..5].copy_from_slice(&[0.0; 5]);
+                }
+            }
         }
         terrain.add_to_spec(&mut spec, task.terrain.friction);
         let mut model = spec.compile().map_err(|e| model_error(&model_path, e))?;
@@ -317,6 +349,84 @@ impl RobotModel {
     pub fn num_dof(&self) -> usize {
         self.joints.len()
     }
+}
+
+/// Deletes the locked joints from `spec`, with the motors that drive them, the sensors that read
+/// them or those motors, and their entries in every keyframe, so that the model still compiles
+/// and its keyframes keep the other joints' values. `plain` is `spec` compiled as written.
+fn weld(spec: &mut MjSpec, plain: &MjModel, locked: &[String]) -> std::result::Result<(), String> {
+    if locked.is_empty() {
+        return Ok(());
+    }
+    let is_locked = |n: &str| locked.iter().any(|l| l == n);
+    // Spec order is compiled order, so the n-th actuator of the spec is actuator n of `plain`.
+    let motors: Vec<(usize, String)> = spec
+        .actuator_iter()
+        .enumerate()
+        .filter(|(_, a)| a.trntype() == mjtTrn::mjTRN_JOINT && is_locked(a.target()))
+        .map(|(i, a)| (i, a.name().to_string()))
+        .collect();
+    let mut qpos_drop = Vec::new();
+    let mut qvel_drop = Vec::new();
+    for name in locked {
+        let j = plain
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
+            .expect("checked on the plain model");
+        qpos_drop.push(plain.jnt_qposadr()[j] as usize);
+        qvel_drop.push(plain.jnt_dofadr()[j] as usize);
+    }
+    let ctrl_drop: Vec<usize> = motors.iter().map(|(i, _)| *i).collect();
+    let keep = |v: &[f64], drop: &[usize], full: usize| -> Option<Vec<f64>> {
+        (v.len() == full).then(|| {
+            v.iter()
+                .enumerate()
+                .filter(|(i, _)| !drop.contains(i))
+                .map(|(_, x)| *x)
+                .collect()
+        })
+    };
+    let (nq, nv, nu) = (
+        plain.ffi().nq as usize,
+        plain.ffi().nv as usize,
+        plain.ffi().nu as usize,
+    );
+    for key in spec.key_iter_mut() {
+        if let Some(q) = keep(key.qpos(), &qpos_drop, nq) {
+            key.set_qpos(&q);
+        }
+        if let Some(v) = keep(key.qvel(), &qvel_drop, nv) {
+            key.set_qvel(&v);
+        }
+        if !ctrl_drop.is_empty()
+            && let Some(c) = keep(key.ctrl(), &ctrl_drop, nu)
+        {
+            key.set_ctrl(&c);
+        }
+    }
+    let named_motor = |n: &str| !n.is_empty() && motors.iter().any(|(_, m)| m == n);
+    // Delete one element per walk: no handle may outlive a deletion.
+    while let Some(s) = spec.sensor_iter_mut().find(|s| {
+        (s.objtype() == MjtObjBase::mjOBJ_JOINT && is_locked(s.objname()))
+            || (s.objtype() == MjtObjBase::mjOBJ_ACTUATOR && named_motor(s.objname()))
+    }) {
+        // SAFETY: the handle is dropped at the end of this round; nothing else points at it.
+        unsafe { s.delete() }.map_err(|e| format!("deleting a locked joint's sensor: {e}"))?;
+    }
+    while let Some(a) = spec
+        .actuator_iter_mut()
+        .find(|a| a.trntype() == mjtTrn::mjTRN_JOINT && is_locked(a.target()))
+    {
+        // SAFETY: as above.
+        unsafe { a.delete() }.map_err(|e| format!("deleting a locked joint's motor: {e}"))?;
+    }
+    for name in locked {
+        let j = spec
+            .joint_mut(name)
+            .ok_or_else(|| format!("locked joint `{name}` is not in the spec"))?;
+        // SAFETY: as above.
+        unsafe { j.delete() }.map_err(|e| format!("deleting locked joint `{name}`: {e}"))?;
+    }
+    Ok(())
 }
 
 /// Makes keyframe `key` the reset pose (`qpos0`) of every joint the robot file neither drives

@@ -241,6 +241,13 @@ fn passive_joints_start_at_the_keyframe_the_pose_came_from() {
     let w = init(&model, &d.join("out")).unwrap();
     let mut robot = RobotConfig::load(&w.robot_file).unwrap();
     assert_eq!(robot.passive_keyframe.as_deref(), Some("home"));
+    // A model with a closed loop keeps its own step: its loop's solver settings were tuned at it.
+    assert_eq!(w.guess.sim_dt, None);
+    assert!(
+        !std::fs::read_to_string(&w.task_file)
+            .unwrap()
+            .contains("\nsim_dt")
+    );
     let ankle = |robot: &RobotConfig| {
         let (mut t, _) = TaskConfig::load(&w.task_file).unwrap();
         t.env.num_envs = 1;
@@ -322,5 +329,18 @@ fn a_flat_footed_model_without_a_keyframe_gets_bent_knees_flat_feet_and_the_huma
     ] {
         assert!(text.contains(key), "{key} missing:\n{text}");
     }
+    // The model steps at 0.002 s and has no closed loop: settled at 0.005 s it stands at the same
+    // height, so the task trains at 0.005 s (2.5x less physics) and says so.
+    assert_eq!(g.sim_dt, Some(onboard::COARSE_DT));
+    assert!(text.contains("\nsim_dt = 0.005\n"), "{text}");
+    assert!(
+        g.notes
+            .iter()
+            .any(|n| n.starts_with("sim_dt = 0.005 s") && n.contains("0.002 s")),
+        "{:?}",
+        g.notes
+    );
+    let (t, _) = TaskConfig::load(&w.task_file).unwrap();
+    assert_eq!((t.env.sim_dt, t.env.decimation), (0.005, 4));
     steps(&w.task_file);
 }

@@ -84,37 +84,90 @@ fn shipped_robots_match_their_spec_figures() {
 }
 
 #[test]
-fn humanoid12_upper_body_stays_locked() {
+fn humanoid12_upper_body_is_welded_at_the_pose_an_equality_lock_holds() {
+    use anybipe_sim::model::Locks;
+    use anybipe_sim::{RobotModel, Terrain};
+    use mujoco_rs::prelude::{MjData, MjtObjBase};
     let (mut t, r) = TaskConfig::load(&task("humanoid12_flat")).unwrap();
     t.env.num_envs = 1;
     t.domain_rand.push.enabled = false;
     let locked = r.locked_joints.clone();
     assert_eq!(locked.len(), 9, "waist and two arms");
+    let terrain = Terrain::new(&t.terrain);
+    let weld = RobotModel::build_with(&t, &r, &terrain, Locks::Weld).unwrap();
+    let eq = RobotModel::build_with(&t, &r, &terrain, Locks::Equality).unwrap();
+    // Welded: the locked joints and their constraints are gone, 9 degrees of freedom fewer.
+    for n in &locked {
+        assert!(
+            weld.model.name_to_id(MjtObjBase::mjOBJ_JOINT, n).is_none(),
+            "{n}"
+        );
+        assert!(
+            eq.model.name_to_id(MjtObjBase::mjOBJ_JOINT, n).is_some(),
+            "{n}"
+        );
+    }
+    assert_eq!((weld.model.ffi().neq, eq.model.ffi().neq), (0, 9));
+    assert_eq!(weld.model.ffi().nv + 9, eq.model.ffi().nv);
+    assert_eq!(weld.model.ffi().nv, 6 + 12);
+    // The same pose: with the legs bent to the default pose, every body of both models sits at
+    // the same place.
+    let place = |m: &RobotModel| {
+        let mut d = MjData::new(m.model.clone());
+        for j in &m.joints {
+            d.qpos_mut()[j.qpos_adr] = j.default;
+        }
+        d.forward();
+        (0..m.model.ffi().nbody as usize)
+            .map(|b| {
+                let name = m
+                    .model
+                    .id_to_name(MjtObjBase::mjOBJ_BODY, b)
+                    .unwrap_or("")
+                    .to_string();
+                (name, d.xpos()[b])
+            })
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let (pw, pe) = (place(&weld), place(&eq));
+    assert_eq!(pw.len(), pe.len());
+    for (name, x) in &pw {
+        let y = pe[name];
+        let gap = (0..3).map(|k| (x[k] - y[k]).abs()).fold(0.0, f64::max);
+        assert!(
+            gap < 1e-9,
+            "body {name}: {x:?} welded, {y:?} locked by equality"
+        );
+    }
+    // Stepping, the legs move and the upper body rides rigidly on the pelvis.
     let mut env = LocomotionEnv::new(t, r).unwrap();
-    let model = env.robot().model.clone();
-    let adrs: Vec<usize> = locked
-        .iter()
-        .map(|n| {
-            let j = model
-                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT, n)
-                .expect("locked joint exists in the model");
-            model.jnt_qposadr()[j] as usize
-        })
-        .collect();
-    assert_eq!(
-        model.ffi().neq as usize,
-        9,
-        "one equality constraint per locked joint"
-    );
+    let m = env.robot().model.clone();
+    let pelvis = m.name_to_id(MjtObjBase::mjOBJ_BODY, "pelvis").unwrap();
+    let elbow = m
+        .name_to_id(MjtObjBase::mjOBJ_BODY, "left_elbow_link")
+        .unwrap();
+    let mut d = MjData::new(m.clone());
+    let offset = |qpos: &[f64], d: &mut MjData<std::sync::Arc<mujoco_rs::prelude::MjModel>>| {
+        d.qpos_mut().copy_from_slice(qpos);
+        d.forward();
+        let (p, e, r) = (d.xpos()[pelvis], d.xpos()[elbow], d.xmat()[pelvis]);
+        // The elbow in the pelvis frame: R^T (e - p).
+        let v = [e[0] - p[0], e[1] - p[1], e[2] - p[2]];
+        [0, 1, 2].map(|c| (0..3).map(|k| r[3 * k + c] * v[k]).sum::<f64>())
+    };
+    let start = offset(env.qpos(0), &mut d);
     let actions = vec![0.0; env.num_actions()];
     for _ in 0..25 {
         env.step(&actions);
-        for (name, &a) in locked.iter().zip(&adrs) {
-            let q = env.qpos(0)[a];
-            assert!(q.abs() < 0.05, "locked joint {name} moved to {q}");
-        }
+        let now = offset(env.qpos(0), &mut d);
+        let gap = (0..3)
+            .map(|k| (now[k] - start[k]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            gap < 1e-9,
+            "the upper body moved against the pelvis by {gap} m"
+        );
     }
-    // The robot is not frozen as a whole: its legs move while the arms stay locked.
     assert!(
         env.state(0).dof_vel.iter().any(|v| v.abs() > 1e-3),
         "the legs did move"

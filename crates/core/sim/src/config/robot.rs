@@ -87,7 +87,8 @@ pub struct RobotConfig {
     /// Non-foot bodies whose contacts a reward may penalise.
     #[serde(default)]
     pub penalize_contacts: Vec<String>,
-    /// Joints present in the model but held at zero by equality constraints.
+    /// Joints of the model held at their `qpos0`: welded, i.e. deleted from the task model with
+    /// their motors, joint sensors and keyframe entries (`model::Locks`).
     #[serde(default)]
     pub locked_joints: Vec<String>,
     /// Point or flat feet: picks the generic reference reward's variant; when absent, the feet's

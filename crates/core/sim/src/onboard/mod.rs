@@ -126,6 +126,16 @@ fn write_new(path: &Path, text: &str, force: bool) -> Result<(), OnboardError> {
 /// that cannot hold the pose.
 pub const FOLD_SHARE: f64 = 0.10;
 
+/// The physics step `init` proposes for a model that steps finer (legged_gym's and the shipped
+/// robots'): a 0.002 s model costs 2.5x its physics per policy step. The twin checks every
+/// policy at 0.001 s, so a step too coarse for the robot shows there as a policy that falls.
+pub const COARSE_DT: f64 = 0.005;
+
+/// Settled heights at the two steps may differ by this much (m) for the coarse one to be
+/// proposed; and released, the robot must stay up as long (within this many s).
+const COARSE_HEIGHT_TOL: f64 = 0.01;
+const COARSE_UPRIGHT_TOL: f64 = 0.25;
+
 /// Infers the robot, writes `robot.toml` and `<name>_flat.toml` into `out`, measures the standing
 /// height in MuJoCo with the written files and rewrites the robot file with it.
 pub fn init(options: &Options) -> Result<Written, OnboardError> {
@@ -151,7 +161,13 @@ pub fn init(options: &Options) -> Result<Written, OnboardError> {
     };
     write_robot(guess.geometric_height)?;
     write_new(&task_file, &task_toml(&options.name, &guess), options.force)?;
-    let settled = settle::settle(&robot_file, &guess)?;
+    let settled = settle::settle(&robot_file, &guess, None)?;
+    if guess.timestep < COARSE_DT - 1e-12 && guess.loops.is_empty() {
+        propose_coarse_step(&robot_file, &mut guess, &settled);
+        if guess.sim_dt.is_some() {
+            write_new(&task_file, &task_toml(&options.name, &guess), true)?;
+        }
+    }
     // Legs that fold far under PD say the starter gains cannot hold the pose; spawning at the
     // folded height would start every episode with the feet in the ground.
     let height = if settled.height < (1.0 - FOLD_SHARE) * guess.geometric_height {
@@ -177,6 +193,45 @@ pub fn init(options: &Options) -> Result<Written, OnboardError> {
         robot_file,
         task_file,
     })
+}
+
+/// Settles the robot again at [`COARSE_DT`] and proposes it as the task's `sim_dt` when it
+/// stands as it does at the model's own step; either way a note says what was chosen and why.
+fn propose_coarse_step(robot_file: &Path, guess: &mut Guess, fine: &settle::Settled) {
+    let verdict = match settle::settle(robot_file, guess, Some(COARSE_DT)) {
+        Err(e) => Err(format!("settling at it failed ({e})")),
+        Ok(coarse) => {
+            let dh = (coarse.height - fine.height).abs();
+            if dh > COARSE_HEIGHT_TOL {
+                Err(format!(
+                    "settled at it the base stands {dh:.3} m off the model step's height"
+                ))
+            } else if coarse.upright_s < fine.upright_s - COARSE_UPRIGHT_TOL {
+                Err(format!(
+                    "released at it the robot stays up {:.2} s against {:.2} s",
+                    coarse.upright_s, fine.upright_s
+                ))
+            } else {
+                Ok(dh)
+            }
+        }
+    };
+    match verdict {
+        Ok(dh) => {
+            guess.sim_dt = Some(COARSE_DT);
+            guess.notes.push(format!(
+                "sim_dt = {COARSE_DT} s (legged_gym's) instead of the model's {} s: {:.1}x less physics per policy step; settled at both steps the base height agrees within {:.1} mm; the twin runs every policy at 0.001 s, so a step too coarse shows there (remove sim_dt from the task to train at the model's step)",
+                guess.timestep,
+                COARSE_DT / guess.timestep,
+                dh * 1000.0
+            ));
+        }
+        Err(why) => guess.notes.push(format!(
+            "sim_dt stays the model's {} s: {COARSE_DT} s would cost {:.1}x less physics, but {why}",
+            guess.timestep,
+            COARSE_DT / guess.timestep
+        )),
+    }
 }
 
 #[cfg(test)]

@@ -149,11 +149,23 @@ pub fn task_toml(name: &str, g: &Guess) -> String {
     let _ = writeln!(s);
     let _ = writeln!(s, "[env]");
     let _ = writeln!(s, "num_envs = 128");
-    let _ = writeln!(
-        s,
-        "# sim_dt is left to the model's own timestep ({} s); decimation gives a 50 Hz policy.",
-        g.timestep
-    );
+    match g.sim_dt {
+        Some(dt) => {
+            let _ = writeln!(
+                s,
+                "# The model steps at {} s; training steps at {dt} s, where the robot settles as it does at its own step (init's notes). Decimation gives a 50 Hz policy.",
+                g.timestep
+            );
+            let _ = writeln!(s, "sim_dt = {dt:?}");
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "# sim_dt is left to the model's own timestep ({} s); decimation gives a 50 Hz policy.",
+                g.timestep
+            );
+        }
+    }
     if humanoid {
         let _ = writeln!(
             s,

@@ -29,11 +29,20 @@ pub struct Settled {
     pub sim_dt: f64,
 }
 
-/// Builds the robot file at `robot_file` on flat ground and settles it (see the module doc).
-pub fn settle(robot_file: &Path, guess: &Guess) -> Result<Settled, OnboardError> {
-    let text = "name = \"settle\"\nrobot = \"robot.toml\"\n[env]\nnum_envs = 1\nthreads = 1\n";
+/// Builds the robot file at `robot_file` on flat ground and settles it (see the module doc), at
+/// the physics step `sim_dt` (`None`: the model's own).
+pub fn settle(
+    robot_file: &Path,
+    guess: &Guess,
+    sim_dt: Option<f64>,
+) -> Result<Settled, OnboardError> {
+    let mut text =
+        "name = \"settle\"\nrobot = \"robot.toml\"\n[env]\nnum_envs = 1\nthreads = 1\n".to_string();
+    if let Some(dt) = sim_dt {
+        text.push_str(&format!("sim_dt = {dt:?}\n"));
+    }
     let task_path = robot_file.with_file_name("settle.toml");
-    let (task, robot) = TaskConfig::from_str(&task_path, text)?;
+    let (task, robot) = TaskConfig::from_str(&task_path, &text)?;
     let built = RobotModel::build(&task, &robot, &Terrain::new(&task.terrain))?;
     let model = built.model.clone();
     let mut data = MjData::new(model.clone());

@@ -74,6 +74,9 @@ pub struct Guess {
     pub geometric_height: f64,
     /// The model's own physics step (s).
     pub timestep: f64,
+    /// The physics step the starter task trains at, when not the model's own (`init` proposes
+    /// [`super::COARSE_DT`] where settling at it agrees with the model's step).
+    pub sim_dt: Option<f64>,
     pub total_mass: f64,
     /// Things the user should know or confirm.
     pub notes: Vec<String>,
@@ -514,6 +517,7 @@ pub fn infer(path: &Path) -> Result<Guess, OnboardError> {
         pose_keyframe,
         geometric_height: height,
         timestep: m.opt().timestep,
+        sim_dt: None,
         total_mass,
         notes,
     })
