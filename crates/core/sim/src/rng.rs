@@ -62,6 +62,13 @@ impl Rng {
         2.0 * self.unit() - 1.0
     }
 
+    /// Standard normal (Box-Muller, one of the pair; two draws).
+    pub fn normal(&mut self) -> f32 {
+        let u = 1.0 - self.unit(); // in (0, 1]: the log stays finite
+        let v = self.unit();
+        (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos()
+    }
+
     /// `n` draws uniform in [lo, hi).
     pub fn uniform_vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
         (0..n).map(|_| self.uniform(lo, hi)).collect()
@@ -86,6 +93,17 @@ mod tests {
                 let v = r.uniform(lo, lo + width);
                 prop_assert!(v >= lo && v <= lo + width);
             }
+        }
+
+        #[test]
+        fn normal_draws_are_finite_with_unit_moments(seed in any::<u64>()) {
+            let mut r = Rng::new(seed, 5);
+            let x: Vec<f64> = (0..4000).map(|_| r.normal() as f64).collect();
+            prop_assert!(x.iter().all(|v| v.is_finite()));
+            let mean = x.iter().sum::<f64>() / 4000.0;
+            let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 3999.0;
+            // Five standard errors: 5 / sqrt(4000) for the mean, about 5 sqrt(2 / 4000) for the variance.
+            prop_assert!(mean.abs() < 0.08 && (var - 1.0).abs() < 0.12, "mean {mean} var {var}");
         }
 
         #[test]

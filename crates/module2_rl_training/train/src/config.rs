@@ -109,6 +109,36 @@ pub struct AlgorithmConfig {
     pub normalize_advantage: bool,
     /// Left-right mirror symmetry (rsl_rl's `symmetry_cfg`).
     pub symmetry_cfg: SymmetryConfig,
+    /// Smoothness regularisation of the policy (CAPS).
+    pub smoothness_cfg: SmoothnessConfig,
+}
+
+/// CAPS (Mysore et al., "Regularizing action policies for smooth control", 2021) on the policy's
+/// mean action, added to the PPO loss (`[train.algorithm.smoothness_cfg]`). It trains the policy
+/// itself to be smooth, so nothing changes in what runs on the robot: the twin, the ONNX file and
+/// `anybipe deploy` run the same network as without it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothnessConfig {
+    /// lambda_T: weight of the mean squared change of the mean action from one step of an episode
+    /// to the next (per action dimension). 0: off.
+    pub temporal_coef: f32,
+    /// lambda_S: weight of the mean squared change of the mean action when Gaussian noise is added
+    /// to the normalised observation. 0: off.
+    pub spatial_coef: f32,
+    /// The spatial term's noise, in units of the normalised observation (one standard deviation
+    /// of each entry's running statistics).
+    pub spatial_noise_std: f32,
+}
+
+impl Default for SmoothnessConfig {
+    fn default() -> Self {
+        Self {
+            temporal_coef: 0.0,
+            spatial_coef: 0.0,
+            spatial_noise_std: 0.05,
+        }
+    }
 }
 
 /// Mirror-symmetry augmentation of a biped's samples (`[train.algorithm.symmetry_cfg]`).
@@ -139,6 +169,7 @@ impl Default for AlgorithmConfig {
             max_grad_norm: 1.0,
             normalize_advantage: true,
             symmetry_cfg: SymmetryConfig::default(),
+            smoothness_cfg: SmoothnessConfig::default(),
         }
     }
 }

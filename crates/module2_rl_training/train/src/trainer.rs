@@ -664,6 +664,12 @@ impl Trainer {
         w.add_scalar("Loss/teacher", it, log.losses.teacher)?;
         w.add_scalar("Loss/beta", it, log.beta)?;
         w.add_scalar("Loss/kl", it, log.losses.kl)?;
+        if self.cfg.algorithm.smoothness_cfg.temporal_coef > 0.0 {
+            w.add_scalar("Loss/smoothness_temporal", it, log.losses.temporal)?;
+        }
+        if self.cfg.algorithm.smoothness_cfg.spatial_coef > 0.0 {
+            w.add_scalar("Loss/smoothness_spatial", it, log.losses.spatial)?;
+        }
         w.add_scalar("Policy/mean_noise_std", it, log.mean_std)?;
         w.add_scalar("Perf/total_fps", it, log.env_steps_per_s as f32)?;
         w.add_scalar("Perf/collection time", it, log.collection_s as f32)?;

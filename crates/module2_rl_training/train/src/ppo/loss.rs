@@ -24,6 +24,13 @@ pub struct Minibatch {
     /// The KL is measured on the first this many rows (0: all): the originals of an augmented
     /// minibatch, whose mirror images follow them.
     pub kl_rows: usize,
+    /// Smoothness (CAPS), temporal: each row's next observation in its episode, or the row's own
+    /// observation where the episode ended or the rollout did (a pair that adds nothing). Empty
+    /// when the term is off.
+    pub next_obs: Vec<f32>,
+    /// Smoothness (CAPS), spatial: each row's observation with Gaussian noise added. Empty when
+    /// the term is off.
+    pub noisy_obs: Vec<f32>,
 }
 
 /// Coefficients of the loss.
@@ -35,6 +42,10 @@ pub struct LossCoefs {
     pub use_clipped_value_loss: bool,
     /// Teacher coefficient; 0 or no reference actions: no teacher term.
     pub beta: f32,
+    /// CAPS weights: of the mean squared change of the mean action between consecutive steps
+    /// (`next_obs`) and under observation noise (`noisy_obs`); 0 or no rows: no term.
+    pub temporal: f32,
+    pub spatial: f32,
 }
 
 /// Loss components of one minibatch.
@@ -47,6 +58,10 @@ pub struct LossParts {
     pub teacher: f32,
     /// KL(old || new), averaged over the minibatch: what the adaptive learning rate reads.
     pub kl: f32,
+    /// The CAPS terms, before their weights: mean squared change of the mean action per action
+    /// dimension, between consecutive steps and under observation noise.
+    pub temporal: f32,
+    pub spatial: f32,
     pub total: f32,
 }
 
@@ -57,17 +72,41 @@ pub struct LossWorkspace {
     pub critic: Workspace,
     d_mu: Vec<f32>,
     d_v: Vec<f32>,
+    /// The actor's forwards on the CAPS rows and the gradients on their outputs.
+    next: Workspace,
+    noisy: Workspace,
+    d_next: Vec<f32>,
+    d_noisy: Vec<f32>,
 }
 
 impl LossWorkspace {
     pub fn new() -> Self {
-        Self {
-            actor: Workspace::new(),
-            critic: Workspace::new(),
-            d_mu: Vec::new(),
-            d_v: Vec::new(),
-        }
+        Self::default()
     }
+}
+
+/// One CAPS term: `(1 / (b na)) sum |mu - mu'|^2` of the rows `mu` and their partners `other`;
+/// adds `weight` times its gradient on `mu` into `d_mu` and writes the one on `other` into
+/// `d_other`. Returns the unweighted term.
+fn caps_term(
+    mu: &[f32],
+    other: &[f32],
+    weight: f32,
+    d_mu: &mut [f32],
+    d_other: &mut Vec<f32>,
+) -> f32 {
+    let scale = 1.0 / mu.len().max(1) as f32;
+    d_other.clear();
+    d_other.resize(mu.len(), 0.0);
+    let mut sum = 0.0f64;
+    for k in 0..mu.len() {
+        let d = mu[k] - other[k];
+        sum += (d * d) as f64;
+        let g = 2.0 * weight * scale * d;
+        d_mu[k] += g;
+        d_other[k] = -g;
+    }
+    (sum * scale as f64) as f32
 }
 
 /// Loss of a minibatch and, when `grad` is given, its gradient ADDED into `grad` (layout of `ac.params`).
@@ -96,6 +135,16 @@ pub fn minibatch_loss(
                 .forward(ac.critic_params(), &mb.critic_obs, b, critic_ws, Par::Seq)
         },
     );
+    let temporal_on = c.temporal > 0.0 && mb.next_obs.len() == mb.obs.len();
+    let spatial_on = c.spatial > 0.0 && mb.noisy_obs.len() == mb.obs.len();
+    let mu_next = temporal_on.then(|| {
+        ac.actor
+            .forward(ac.actor_params(), &mb.next_obs, b, &mut ws.next, Par::Seq)
+    });
+    let mu_noisy = spatial_on.then(|| {
+        ac.actor
+            .forward(ac.actor_params(), &mb.noisy_obs, b, &mut ws.noisy, Par::Seq)
+    });
     let log_std = ac.log_std();
     let sigma: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
     let inv_var: Vec<f32> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
@@ -183,7 +232,16 @@ pub fn minibatch_loss(
         0.0
     };
     let entropy = sum_log_std + na as f32 * (0.5 + LN_SQRT_2PI);
-    let total = surrogate + c.value_loss_coef * value - c.entropy_coef * entropy + c.beta * teacher;
+    let temporal = mu_next.map_or(0.0, |other| {
+        caps_term(mu, other, c.temporal, &mut ws.d_mu, &mut ws.d_next)
+    });
+    let spatial = mu_noisy.map_or(0.0, |other| {
+        caps_term(mu, other, c.spatial, &mut ws.d_mu, &mut ws.d_noisy)
+    });
+    let total = surrogate + c.value_loss_coef * value - c.entropy_coef * entropy
+        + c.beta * teacher
+        + c.temporal * temporal
+        + c.spatial * spatial;
     if let Some(grad) = grad {
         for g in d_log_std.iter_mut() {
             *g -= c.entropy_coef;
@@ -198,11 +256,23 @@ pub fn minibatch_loss(
             critic,
             d_mu,
             d_v,
+            next,
+            noisy,
+            d_next,
+            d_noisy,
         } = ws;
         par.join(
             || {
                 ac.actor
-                    .backward(ac.actor_params(), actor, d_mu, g_actor, Par::Seq)
+                    .backward(ac.actor_params(), actor, d_mu, g_actor, Par::Seq);
+                if temporal_on {
+                    ac.actor
+                        .backward(ac.actor_params(), next, d_next, g_actor, Par::Seq);
+                }
+                if spatial_on {
+                    ac.actor
+                        .backward(ac.actor_params(), noisy, d_noisy, g_actor, Par::Seq);
+                }
             },
             || {
                 ac.critic
@@ -219,6 +289,8 @@ pub fn minibatch_loss(
         entropy,
         teacher,
         kl: (kl / kl_rows as f64) as f32,
+        temporal,
+        spatial,
         total,
     }
 }
@@ -281,19 +353,26 @@ mod tests {
             returns,
             advantages: v(rng, b, 1.0),
             kl_rows: 0,
+            next_obs: Vec::new(),
+            noisy_obs: Vec::new(),
         }
     }
 
     fn check(act: Activation, clipped_value: bool) {
         let mut rng = Rng::new(11, 0);
         let ac = ActorCritic::new(5, 7, 3, &[8, 6], &[9], act, 0.7, &mut rng);
-        let mb = batch(&mut rng, &ac, 6, true);
+        let mut mb = batch(&mut rng, &ac, 6, true);
+        // The CAPS rows: another observation per row, and the row's own with noise.
+        mb.next_obs = mb.obs.iter().map(|x| x + 0.5 * rng.symmetric()).collect();
+        mb.noisy_obs = mb.obs.iter().map(|x| x + 0.1 * rng.symmetric()).collect();
         let c = LossCoefs {
             clip_param: 0.2,
             value_loss_coef: 1.0,
             entropy_coef: 0.01,
             use_clipped_value_loss: clipped_value,
             beta: 0.5,
+            temporal: 0.7,
+            spatial: 0.4,
         };
         let mut ws = LossWorkspace::new();
         let mut grad = vec![0.0; ac.params.len()];
@@ -333,6 +412,8 @@ mod tests {
             entropy_coef: 0.01,
             use_clipped_value_loss: true,
             beta: 0.0,
+            temporal: 0.0,
+            spatial: 0.0,
         };
         let mut ws = LossWorkspace::new();
         let mut first = mb.clone();
@@ -358,6 +439,64 @@ mod tests {
             (all - alone).abs() > 1e-4,
             "the rest of the rows change it: {all}"
         );
+    }
+
+    #[test]
+    fn caps_terms_measure_the_mean_actions_change_and_a_step_on_them_smooths() {
+        let mut rng = Rng::new(9, 0);
+        let ac = ActorCritic::new(5, 7, 3, &[8, 6], &[9], Activation::Elu, 0.7, &mut rng);
+        let mut mb = batch(&mut rng, &ac, 8, false);
+        mb.advantages.iter_mut().for_each(|a| *a = 0.0);
+        let only_caps = LossCoefs {
+            clip_param: 0.2,
+            value_loss_coef: 0.0,
+            entropy_coef: 0.0,
+            use_clipped_value_loss: true,
+            beta: 0.0,
+            temporal: 1.0,
+            spatial: 1.0,
+        };
+        let mut ws = LossWorkspace::new();
+        // Partners equal to the rows: nothing changes, both terms are 0.
+        mb.next_obs = mb.obs.clone();
+        mb.noisy_obs = mb.obs.clone();
+        let same = minibatch_loss(&ac, &mb, &only_caps, &mut ws, None, Par::Seq);
+        assert_eq!((same.temporal, same.spatial), (0.0, 0.0));
+        // Otherwise the temporal term is the mean squared difference of the two mean actions.
+        mb.next_obs = mb.obs.iter().map(|x| x + rng.symmetric()).collect();
+        mb.noisy_obs = mb.obs.iter().map(|x| x + 0.2 * rng.symmetric()).collect();
+        let mut aws = Workspace::new();
+        let mu = ac
+            .actor
+            .forward(ac.actor_params(), &mb.obs, 8, &mut aws, Par::Seq)
+            .to_vec();
+        let nx = ac
+            .actor
+            .forward(ac.actor_params(), &mb.next_obs, 8, &mut aws, Par::Seq)
+            .to_vec();
+        let want = mu
+            .iter()
+            .zip(&nx)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+            / mu.len() as f32;
+        let mut grad = vec![0.0; ac.params.len()];
+        let parts = minibatch_loss(&ac, &mb, &only_caps, &mut ws, Some(&mut grad), Par::Seq);
+        assert!(
+            (parts.temporal - want).abs() < 1e-6,
+            "{} vs {want}",
+            parts.temporal
+        );
+        assert!(parts.spatial > 0.0 && parts.spatial < parts.temporal);
+        // Only the actor carries their gradient, and a small step against it lowers both.
+        assert!(grad[ac.critic_range()].iter().all(|g| *g == 0.0));
+        assert!(grad[ac.log_std_range()].iter().all(|g| *g == 0.0));
+        let mut stepped = ac.clone();
+        for (p, g) in stepped.params.iter_mut().zip(&grad) {
+            *p -= 0.05 * g;
+        }
+        let after = minibatch_loss(&stepped, &mb, &only_caps, &mut ws, None, Par::Seq);
+        assert!(after.temporal < parts.temporal && after.spatial < parts.spatial);
     }
 
     #[test]
@@ -389,6 +528,8 @@ mod tests {
             entropy_coef: 0.0,
             use_clipped_value_loss: true,
             beta: 1.0,
+            temporal: 0.0,
+            spatial: 0.0,
         };
         mb.advantages.iter_mut().for_each(|a| *a = 0.0);
         let mut lws = LossWorkspace::new();

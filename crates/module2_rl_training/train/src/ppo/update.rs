@@ -16,6 +16,9 @@ pub struct UpdateStats {
     pub entropy: f32,
     pub teacher: f32,
     pub kl: f32,
+    /// The CAPS terms, unweighted (0 when off).
+    pub temporal: f32,
+    pub spatial: f32,
     pub learning_rate: f32,
     pub grad_norm: f32,
 }
@@ -61,7 +64,10 @@ impl Ppo {
             entropy_coef: cfg.entropy_coef,
             use_clipped_value_loss: cfg.use_clipped_value_loss,
             beta,
+            temporal: cfg.smoothness_cfg.temporal_coef,
+            spatial: cfg.smoothness_cfg.spatial_coef,
         };
+        let smooth = &cfg.smoothness_cfg;
         let mut sum = LossParts::default();
         let mut norms = 0.0f32;
         let mut count = 0usize;
@@ -76,9 +82,18 @@ impl Ppo {
                 if idx.is_empty() {
                     continue;
                 }
-                gather(&mut self.mb, r, idx);
+                gather(&mut self.mb, r, idx, smooth.temporal_coef > 0.0);
                 if let Some(m) = &self.mirror {
                     augment(&mut self.mb, m);
+                }
+                if smooth.spatial_coef > 0.0 {
+                    let mb = &mut self.mb;
+                    mb.noisy_obs.clear();
+                    mb.noisy_obs.extend(
+                        mb.obs
+                            .iter()
+                            .map(|x| x + smooth.spatial_noise_std * rng.normal()),
+                    );
                 }
                 // KL of the policy as it stands (before this minibatch's step) drives the schedule.
                 self.grad.iter_mut().for_each(|g| *g = 0.0);
@@ -106,6 +121,8 @@ impl Ppo {
                 sum.entropy += parts.entropy;
                 sum.teacher += parts.teacher;
                 sum.kl += parts.kl;
+                sum.temporal += parts.temporal;
+                sum.spatial += parts.spatial;
                 count += 1;
             }
         }
@@ -116,14 +133,17 @@ impl Ppo {
             entropy: sum.entropy / k,
             teacher: sum.teacher / k,
             kl: sum.kl / k,
+            temporal: sum.temporal / k,
+            spatial: sum.spatial / k,
             learning_rate: self.adam.lr,
             grad_norm: norms / k,
         }
     }
 }
 
-/// Copies the rows `idx` of the rollout into the minibatch buffers.
-fn gather(mb: &mut Minibatch, r: &Rollout, idx: &[usize]) {
+/// Copies the rows `idx` of the rollout into the minibatch buffers; with `next`, also each row's
+/// next observation in its episode (its own where the episode or the rollout ended there).
+fn gather(mb: &mut Minibatch, r: &Rollout, idx: &[usize], next: bool) {
     let rows = |dst: &mut Vec<f32>, src: &[f32], width: usize| {
         dst.clear();
         if src.is_empty() {
@@ -145,6 +165,19 @@ fn gather(mb: &mut Minibatch, r: &Rollout, idx: &[usize]) {
     rows(&mut mb.advantages, &r.advantages, 1);
     mb.old_sigma.clone_from(&r.sigma);
     mb.kl_rows = 0;
+    mb.next_obs.clear();
+    mb.noisy_obs.clear();
+    if next {
+        let (n, w) = (r.num_envs, r.num_obs);
+        for &i in idx {
+            let j = if r.dones[i] || i + n >= r.len() {
+                i
+            } else {
+                i + n
+            };
+            mb.next_obs.extend_from_slice(&r.obs[j * w..(j + 1) * w]);
+        }
+    }
 }
 
 /// Appends the mirror image of every row (rsl_rl's data augmentation): observations and actions
@@ -162,6 +195,9 @@ fn augment(mb: &mut Minibatch, m: &Mirror) {
         v.extend_from_within(..n);
     };
     reflect(&mut mb.obs, &m.policy);
+    if !mb.next_obs.is_empty() {
+        reflect(&mut mb.next_obs, &m.policy);
+    }
     reflect(&mut mb.critic_obs, &m.privileged);
     reflect(&mut mb.actions, &m.actions);
     reflect(&mut mb.ref_actions, &m.actions);
@@ -203,10 +239,13 @@ mod tests {
             returns: vec![1.0, 2.0],
             advantages: vec![0.1, -0.1],
             kl_rows: 0,
+            next_obs: vec![7.0, 8.0, 9.0, 10.0, 11.0, 12.0],
+            noisy_obs: vec![],
         };
         augment(&mut mb, &m);
         assert_eq!((mb.size, mb.kl_rows), (4, 2));
         assert_eq!(mb.obs[6..], [2.0, 1.0, -3.0, 5.0, 4.0, -6.0]);
+        assert_eq!(mb.next_obs[6..], [8.0, 7.0, -9.0, 11.0, 10.0, -12.0]);
         assert_eq!(mb.critic_obs[4..], [-1.0, 2.0, -3.0, 4.0]);
         assert_eq!(mb.actions[4..], [-0.2, -0.1, -0.4, -0.3]);
         assert_eq!(mb.old_mu[4..], [-0.5, -0.0, -1.5, -1.0]);
