@@ -1,5 +1,9 @@
 //! Generic reference reward for any flat-footed biped (`anybipe init` robots without a reward of
-//! their own), legged_gym's walking terms with its scales. Reward-candidate form: every `pub fn`
+//! their own), legged_gym's walking terms with its scales, plus the two terms of unitree_rl_gym's
+//! humanoid reward that need no joint indices: an alive bonus and feet that follow the task's gait
+//! clock. With clipped rewards (init's humanoid recipe) the alive bonus is what makes standing
+//! worth more than falling: without the two, Menagerie's H1 fell within 2 s in the twin for 1850
+//! iterations; with them it stands the twin's 40 s from iteration 500 (docs/results/humanoids.md). Reward-candidate form: every `pub fn`
 //! is one term with its scale inside; the trainer sums the terms times dt. Terms read only the
 //! state catalog, so it fits any joint count; the base-height target is the robot file's
 //! `nominal_base_height`.
@@ -11,6 +15,8 @@ const TRACKING_SIGMA: f32 = 0.25;
 const AIR_TIME_OFFSET: f32 = 0.5;
 /// Share of each joint's range and torque limit inside which nothing is penalised.
 const SOFT_LIMIT: f32 = 0.9;
+/// A leg whose gait phase is below this share of the cycle should be in stance (unitree_rl_gym).
+const STANCE_SHARE: f32 = 0.55;
 
 fn moving(s: &State) -> bool {
     s.commands[0].hypot(s.commands[1]) > 0.1 || s.commands[2].abs() > 0.1
@@ -120,4 +126,25 @@ pub fn torque_limits(s: &State) -> f32 {
 /// No contact on the legs' other links.
 pub fn collision(s: &State) -> f32 {
     -1.0 * s.body_contact.iter().filter(|c| **c).count() as f32
+}
+
+/// Stay alive.
+pub fn alive(_s: &State) -> f32 {
+    0.15
+}
+
+/// Feet follow the task's gait clock, each half a cycle after the one before: in contact during
+/// its stance phase, in the air otherwise. Nothing when the task has no gait clock.
+pub fn contact(s: &State) -> f32 {
+    if s.gait_period <= 0.0 {
+        return 0.0;
+    }
+    let mut r = 0.0;
+    for i in 0..s.num_feet() {
+        let phase = (s.gait_phase + 0.5 * i as f32).fract();
+        if s.feet_contact[i] == (phase < STANCE_SHARE) {
+            r += 1.0;
+        }
+    }
+    0.18 * r
 }

@@ -424,6 +424,24 @@ fn train_with_a_reward_file_compiles_it_and_trains_sandboxed() {
         Path::new(&out).join("policy.onnx").exists()
             && Path::new(&out).join("reward/libreward.so").exists()
     );
+    // A relative --out from another folder: rustc runs inside the candidate's folder, and still
+    // finds the state library and its own files there.
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let _ = std::fs::remove_dir_all(base.join("cli_train_candidate_rel"));
+    let task = repo().join("tasks/pointfoot_flat.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args(["train", "--task", task.to_str().unwrap(), "--reward"])
+        .arg(repo().join(&clean))
+        .args(["--iterations", "1", "--envs", "8", "--threads", "1"])
+        .args(["--out", "cli_train_candidate_rel"])
+        .current_dir(base)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        base.join("cli_train_candidate_rel/reward/libreward.so")
+            .exists()
+    );
     // Resuming with another reward is refused and names the kept source.
     let other = format!("{CORPUS}/runnable_constant_term.rs");
     let o = anybipe(&[

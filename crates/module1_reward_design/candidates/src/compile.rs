@@ -98,6 +98,8 @@ impl StateLib {
     /// Compiles the embedded state crate into `dir` unless a build for this compiler and layout is there.
     pub fn prepare(tc: &Toolchain, dir: &Path) -> Result<Self, CandidateError> {
         let io = |e: std::io::Error| CandidateError::io(dir, e);
+        // Absolute: rustc runs in each candidate's folder and finds the library by this path.
+        let dir = &std::path::absolute(dir).map_err(io)?;
         let stamp = format!(
             "{} {:016x}\n",
             tc.commit,
@@ -296,6 +298,8 @@ pub fn compile(
     terms: &[String],
 ) -> Result<CompileOutcome, CandidateError> {
     let io = |e: std::io::Error| CandidateError::io(dir, e);
+    // Absolute: rustc runs inside `dir`, where a relative path would name `dir/dir`.
+    let dir = &std::path::absolute(dir).map_err(io)?;
     std::fs::create_dir_all(dir).map_err(io)?;
     std::fs::write(dir.join(CANDIDATE_FILE), source).map_err(io)?;
     std::fs::write(dir.join("lib.rs"), wrapper_source(terms)).map_err(io)?;

@@ -115,6 +115,8 @@ reward_file!(
         dof_pos_limits,
         torque_limits,
         collision,
+        alive,
+        contact,
     ]
 );
 
