@@ -234,6 +234,18 @@ pub fn run(args: DesignArgs) -> Result<()> {
         None => None,
     };
     let messages = prompts::conversation(cfg.conversation, system, task_text, last);
+    // What the evaluation asks of the training itself, whoever writes the rewards: CAPS
+    // smoothness when SA's action-rate check failed, kept from the previous round once asked.
+    let steering = feedback
+        .as_ref()
+        .and_then(|f| f.evaluation.as_deref())
+        .map(anybipe_llm::designer::Steering::from_feedback);
+    let previous_smoothness = match &args.previous {
+        Some(p) => read_json::<RoundReport>(&p.join(ROUND_FILE))?.smoothness,
+        None => None,
+    };
+    let smoothness =
+        anybipe_llm::designer::smoothness_answer(steering.as_ref(), previous_smoothness.as_ref());
     let mut opts = anybipe_candidates::BatchOptions::new(
         &args.out.join(CANDIDATES_DIR),
         &path,
@@ -269,15 +281,9 @@ pub fn run(args: DesignArgs) -> Result<()> {
         // Later iterations mutate the best candidate so far, guided by its reflection and by
         // what its evaluation said (SA's failed checks, the twin's tracking), as an LLM reads
         // them in the feedback prompt; the first starts from the robot's reference reward.
-        let (template, guidance, steering) = match &feedback {
-            Some(f) => (
-                f.best_code.clone(),
-                Some(f.reflection.clone()),
-                f.evaluation
-                    .as_deref()
-                    .map(anybipe_llm::designer::Steering::from_feedback),
-            ),
-            None => (reference_source(&robot)?.to_string(), None, None),
+        let (template, guidance) = match &feedback {
+            Some(f) => (f.best_code.clone(), Some(f.reflection.clone())),
+            None => (reference_source(&robot)?.to_string(), None),
         };
         if let Some(st) = &steering {
             println!(
@@ -291,10 +297,14 @@ pub fn run(args: DesignArgs) -> Result<()> {
             designer: &mut designer,
             template,
             guidance,
-            steering,
+            steering: steering.clone(),
         }
     };
-    let report = run_round(source, &messages, k, args.repairs, &opts)?;
+    let mut report = run_round(source, &messages, k, args.repairs, &opts)?;
+    if let Some(a) = &smoothness {
+        println!("training: CAPS smoothness {} ({})", a.coef, a.reason);
+    }
+    report.smoothness = smoothness;
     for c in &report.candidates {
         let first = c.headline();
         println!(

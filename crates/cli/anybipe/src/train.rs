@@ -90,6 +90,29 @@ fn candidate_reward(
     Ok(reward)
 }
 
+/// Raises the task's `[train.algorithm.smoothness_cfg]` `temporal_coef` and `spatial_coef` to at
+/// least `lambda` (`--smoothness`): a weight the task already sets higher stays.
+fn raise_smoothness(task: &mut TaskConfig, path: &Path, lambda: f32) -> Result<()> {
+    let mut table = task.train.take().unwrap_or_default();
+    let mut section = &mut table;
+    for key in ["algorithm", "smoothness_cfg"] {
+        section = section
+            .entry(key)
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .with_context(|| format!("{}: [train] `{key}` is not a table", path.display()))?;
+    }
+    for key in ["temporal_coef", "spatial_coef"] {
+        let now = section
+            .get(key)
+            .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+            .unwrap_or(0.0);
+        section.insert(key.into(), toml::Value::Float(now.max(f64::from(lambda))));
+    }
+    task.train = Some(table);
+    Ok(())
+}
+
 /// Runs `anybipe train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     let path = crate::simulate::resolve(&args.task);
@@ -102,6 +125,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
     }
     if let Some(seed) = args.seed {
         task.env.seed = seed;
+    }
+    if let Some(lambda) = args.smoothness {
+        if !(lambda.is_finite() && lambda >= 0.0) {
+            bail!("--smoothness {lambda}: give a CAPS weight of at least 0");
+        }
+        raise_smoothness(&mut task, &path, lambda)?;
     }
     if let Some(u) = args.until_success
         && !(u > 0.0 && u <= 1.0)

@@ -314,6 +314,50 @@ fn until_walks_checks_checkpoints_in_the_twin_in_a_child_and_goes_on_while_they_
 }
 
 #[test]
+fn smoothness_raises_the_tasks_caps_weights_and_never_lowers_them() {
+    let run = |lambda: &str, name: &str| {
+        let o = anybipe(&[
+            "train",
+            "--iterations",
+            "1",
+            "--envs",
+            "8",
+            "--threads",
+            "1",
+            "--smoothness",
+            lambda,
+            "--out",
+            &tmp(name),
+        ]);
+        let t = text(&o);
+        assert!(o.status.success(), "{t}");
+        let section = t
+            .split("[algorithm.smoothness_cfg]")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{t}"));
+        section.lines().take(3).collect::<Vec<_>>().join("\n")
+    };
+    // The shipped point-foot task sets 0.05 for both: 0.2 raises them, 0.01 leaves them.
+    let up = run("0.2", "cli_train_smooth_up");
+    assert!(
+        up.contains("temporal_coef = 0.2") && up.contains("spatial_coef = 0.2"),
+        "{up}"
+    );
+    let kept = run("0.01", "cli_train_smooth_kept");
+    assert!(
+        kept.contains("temporal_coef = 0.05") && kept.contains("spatial_coef = 0.05"),
+        "{kept}"
+    );
+    let o = anybipe(&[
+        "train",
+        "--smoothness=-1",
+        "--out",
+        &tmp("cli_train_smooth_bad"),
+    ]);
+    assert!(!o.status.success() && text(&o).contains("--smoothness -1"));
+}
+
+#[test]
 fn until_success_stops_at_the_threshold_and_says_what_it_took() {
     let out = tmp("cli_train_until");
     let o = anybipe(&[

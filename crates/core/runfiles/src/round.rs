@@ -196,6 +196,21 @@ pub struct RoundReport {
     pub ledger: Option<String>,
     /// Requests that failed for good.
     pub errors: Vec<String>,
+    /// CAPS smoothness this round's trainings add, in answer to SA's action-rate check (none:
+    /// the task's own `[train]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothness: Option<SmoothnessAnswer>,
+}
+
+/// A training option a design round asks of its candidates' trainings in answer to SA: CAPS
+/// smoothness of at least `coef` (`anybipe train --smoothness`), and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SmoothnessAnswer {
+    /// lambda_T and lambda_S at least this.
+    pub coef: f32,
+    /// Why, in words (the check and its figure, or the iteration it was kept from).
+    pub reason: String,
 }
 
 impl RoundReport {

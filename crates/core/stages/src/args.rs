@@ -50,6 +50,11 @@ pub struct TrainArgs {
     /// Iterations between the walk checks of --until-walks (default 100).
     #[arg(long, value_name = "N")]
     pub walk_check_every: Option<usize>,
+    /// CAPS smoothness of at least LAMBDA: raises `[train.algorithm.smoothness_cfg]`
+    /// `temporal_coef` and `spatial_coef` to it (the loop sets it for a round whose evaluation
+    /// failed SA's action-rate check; `docs/results/smoothness.md`).
+    #[arg(long, value_name = "LAMBDA")]
+    pub smoothness: Option<f32>,
     /// CPU seconds the sandboxed run may use with a compiled reward (default: no limit).
     #[arg(long)]
     pub cpu_limit: Option<u64>,
@@ -77,6 +82,7 @@ impl TrainArgs {
             until_success: None,
             until_walks: false,
             walk_check_every: None,
+            smoothness: None,
             cpu_limit: None,
             memory_limit_gib: 64,
         }
@@ -367,6 +373,7 @@ impl Stage {
                 l.some("until-success", a.until_success);
                 l.switch("until-walks", a.until_walks);
                 l.some("walk-check-every", a.walk_check_every);
+                l.some("smoothness", a.smoothness);
                 l.some("cpu-limit", a.cpu_limit);
                 l.value("memory-limit-gib", a.memory_limit_gib);
             }

@@ -50,13 +50,14 @@ fn train() -> impl Strategy<Value = TrainArgs> {
             any::<u64>(),
             any::<bool>(),
             proptest::option::of(any::<usize>()),
+            proptest::option::of(0.0f32..10.0),
         ),
     )
         .prop_map(
             |(
                 (task, reward, reference, out, resume),
                 (it, envs, threads, seed),
-                (u, cpu, mem, walks, every),
+                (u, cpu, mem, walks, every, smooth),
             )| {
                 TrainArgs {
                     task,
@@ -71,6 +72,7 @@ fn train() -> impl Strategy<Value = TrainArgs> {
                     until_success: u,
                     until_walks: walks,
                     walk_check_every: every,
+                    smoothness: smooth,
                     cpu_limit: cpu,
                     memory_limit_gib: mem,
                 }

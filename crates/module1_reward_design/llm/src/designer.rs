@@ -242,6 +242,42 @@ const TRACKING_BAR: f64 = anybipe_rewards::monitor::WALKING_TRACKING;
 /// Factor of the tracking terms then.
 const TRACKING_FACTOR: f64 = 1.5;
 
+/// CAPS smoothness a round's trainings get when SA's action-rate check failed: the point-foot
+/// robot's value, which turned its yellow policies green at no cost in time to walk
+/// (`docs/results/smoothness.md`).
+pub const SMOOTHNESS_ANSWER: f32 = 0.05;
+/// How a carried answer's reason starts.
+const KEPT: &str = "kept from an earlier round";
+
+/// The smoothness a design round asks of its trainings: when the evaluation it reads failed SA's
+/// action-rate check, CAPS of at least [`SMOOTHNESS_ANSWER`]; once asked, every later round keeps
+/// it (`previous`: the last round's answer), so a lineage does not lose what made it smooth.
+pub fn smoothness_answer(
+    steering: Option<&Steering>,
+    previous: Option<&anybipe_runfiles::round::SmoothnessAnswer>,
+) -> Option<anybipe_runfiles::round::SmoothnessAnswer> {
+    let failed = steering.is_some_and(|s| s.failed_checks.iter().any(|c| c == "action_rate"));
+    let coef = previous.map_or(0.0, |p| p.coef);
+    if failed {
+        Some(anybipe_runfiles::round::SmoothnessAnswer {
+            coef: coef.max(SMOOTHNESS_ANSWER),
+            reason: format!(
+                "SA's action_rate check failed in the evaluation this round reads: its trainings add CAPS smoothness (temporal and spatial coefficients at least {})",
+                coef.max(SMOOTHNESS_ANSWER)
+            ),
+        })
+    } else {
+        previous.map(|p| anybipe_runfiles::round::SmoothnessAnswer {
+            coef: p.coef,
+            reason: if p.reason.starts_with(KEPT) {
+                p.reason.clone()
+            } else {
+                format!("{KEPT}: {}", p.reason)
+            },
+        })
+    }
+}
+
 /// What the evaluation feedback (`feedback.md` of `anybipe eval`) says the next reward must fix.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Steering {

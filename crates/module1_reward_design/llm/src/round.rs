@@ -117,6 +117,7 @@ pub fn run_round(
                 repairs: 0,
                 ledger: None,
                 errors: Vec::new(),
+                smoothness: None,
             })
         }
         Source::Llm(client) => {
@@ -189,6 +190,7 @@ pub fn run_round(
                 repairs: repairs_made,
                 ledger: Some(client.ledger().summary()),
                 errors,
+                smoothness: None,
             })
         }
     }

@@ -170,3 +170,47 @@ fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for()
         .unwrap();
     assert!(free.iter().all(|s| !s.contains("SA's")));
 }
+
+#[test]
+fn a_failed_action_rate_check_asks_the_rounds_trainings_for_smoothness_and_later_rounds_keep_it() {
+    use anybipe_llm::designer::{SMOOTHNESS_ANSWER, Steering, smoothness_answer};
+    let feedback = |check: &str| {
+        format!(
+            "Safety check SA (...):\n- twin:flat: YELLOW\n  - {check} (warning level): joint targets moving at up to 39 rad/s in 87 % of the steps\n"
+        )
+    };
+    let yellow = Steering::from_feedback(&feedback("action_rate"));
+    let tilted = Steering::from_feedback(&feedback("gravity_deviation"));
+    assert_eq!(yellow.failed_checks, ["action_rate"]);
+    // No evaluation, or one that did not fail the check: the task's own training.
+    assert_eq!(smoothness_answer(None, None), None);
+    assert_eq!(smoothness_answer(Some(&tilted), None), None);
+    // The check failed: CAPS at the point-foot robot's value, and the reason names the check.
+    let asked = smoothness_answer(Some(&yellow), None).expect("an answer");
+    assert_eq!(asked.coef, SMOOTHNESS_ANSWER);
+    assert!(asked.reason.contains("action_rate"), "{}", asked.reason);
+    // Later rounds keep it whatever their evaluation says, without nesting the reason.
+    let kept = smoothness_answer(Some(&tilted), Some(&asked)).expect("kept");
+    let again = smoothness_answer(None, Some(&kept)).expect("kept");
+    assert_eq!(
+        (kept.coef, again.coef),
+        (SMOOTHNESS_ANSWER, SMOOTHNESS_ANSWER)
+    );
+    assert!(
+        again
+            .reason
+            .starts_with("kept from an earlier round: SA's action_rate")
+    );
+    assert_eq!(again.reason, kept.reason);
+    // A stronger earlier answer is never lowered.
+    let strong = anybipe_runfiles::round::SmoothnessAnswer {
+        coef: 0.2,
+        reason: "x".into(),
+    };
+    assert_eq!(
+        smoothness_answer(Some(&yellow), Some(&strong))
+            .unwrap()
+            .coef,
+        0.2
+    );
+}

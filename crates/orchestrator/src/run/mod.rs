@@ -242,7 +242,21 @@ impl<'a> Runner<'a> {
             .filter(|c| c.category.is_runnable())
             .map(|c| (c.name.clone(), c.dir.join(SOURCE_FILE)))
             .collect();
-        self.train_candidates(i, &dir, &sources, &mut records, st.pi_ref.as_deref())?;
+        if let Some(a) = &round.smoothness {
+            (self.observer).event(&format!(
+                "iteration {i}: the trainings add CAPS smoothness {} ({})",
+                a.coef, a.reason
+            ));
+        }
+        let smoothness = round.smoothness.as_ref().map(|a| a.coef);
+        self.train_candidates(
+            i,
+            &dir,
+            &sources,
+            &mut records,
+            st.pi_ref.as_deref(),
+            smoothness,
+        )?;
         st.failures_file = Self::record_failures(&dir, &records)?;
         let (best, top) = self.select(&records);
         for name in &top {
@@ -359,7 +373,8 @@ impl<'a> Runner<'a> {
     }
 
     /// Trains every runnable candidate of iteration `i` rung by rung under the supervisor,
-    /// pulled by `pi_ref`, recording in `records` how far each got and how its training ended.
+    /// pulled by `pi_ref` and with the round's CAPS `smoothness`, recording in `records` how far
+    /// each got and how its training ended.
     fn train_candidates(
         &mut self,
         i: usize,
@@ -367,6 +382,7 @@ impl<'a> Runner<'a> {
         sources: &BTreeMap<String, PathBuf>,
         records: &mut BTreeMap<String, CandidateRecord>,
         pi_ref: Option<&str>,
+        smoothness: Option<f32>,
     ) -> Result<(), RunError> {
         let logs = dir.join(LOGS_DIR);
         let train_dir = |name: &str| dir.join(TRAIN_DIR).join(name);
@@ -396,7 +412,10 @@ impl<'a> Runner<'a> {
                     continue;
                 }
                 let threads = self.cfg.threads_per_job;
-                let stage = self.train_stage(&s(&sources[name]), &t, target, pi_ref, threads);
+                let mut stage = self.train_stage(&s(&sources[name]), &t, target, pi_ref, threads);
+                if let Stage::Train(a) = &mut stage {
+                    a.smoothness = smoothness;
+                }
                 let mut job = self.job(&format!("train_{name}"), &stage, threads, &logs);
                 job.gpu = true;
                 let what = Watched {
