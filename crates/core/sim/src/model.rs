@@ -4,8 +4,9 @@
 //!
 //! Locked joints are welded: deleted from the model, so that their bodies ride rigidly at the
 //! joints' `qpos0`. An equality constraint per joint holds the same pose, but it adds degrees of
-//! freedom and constraint rows to every physics step (about half the cost of a 12-of-21-DoF
-//! humanoid's step; `cargo bench -p anybipe-sim --bench env_step`).
+//! freedom and constraint rows to every physics step: welded, humanoid12's 9 locked joints cost
+//! nothing and its raw physics runs 1.38x as fast (`BENCH_TASK=locks cargo bench -p anybipe-sim
+//! --bench env_step`).
 use crate::config::{RobotConfig, TaskConfig};
 use crate::error::{Result, SimError};
 use crate::terrain::Terrain;

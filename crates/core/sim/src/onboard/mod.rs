@@ -220,7 +220,7 @@ fn propose_coarse_step(robot_file: &Path, guess: &mut Guess, fine: &settle::Sett
         Ok(dh) => {
             guess.sim_dt = Some(COARSE_DT);
             guess.notes.push(format!(
-                "sim_dt = {COARSE_DT} s (legged_gym's) instead of the model's {} s: {:.1}x less physics per policy step; settled at both steps the base height agrees within {:.1} mm; the twin runs every policy at 0.001 s, so a step too coarse shows there (remove sim_dt from the task to train at the model's step)",
+                "sim_dt = {COARSE_DT} s (legged_gym's) instead of the model's {} s: {:.1}x less physics per policy step; settled at both steps the base height agrees within {:.2} mm; the twin runs every policy at 0.001 s, so a step too coarse shows there (remove sim_dt from the task to train at the model's step)",
                 guess.timestep,
                 COARSE_DT / guess.timestep,
                 dh * 1000.0

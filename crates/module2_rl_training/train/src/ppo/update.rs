@@ -215,6 +215,22 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_temporal_pairs_stay_inside_an_episode_and_the_rollout() {
+        // Two envs, three steps, one observation each: sample t * 2 + env has observation 10 t + env.
+        let mut r = Rollout::new(2, 3, 1, 1, 1, false);
+        r.obs = vec![0.0, 1.0, 10.0, 11.0, 20.0, 21.0];
+        // Env 1's episode ends at step 0: its next observation there is a new episode's first.
+        r.dones[1] = true;
+        let mut mb = Minibatch::default();
+        gather(&mut mb, &r, &[0, 1, 2, 3, 4, 5], true);
+        // Pairs: (0, 10), (1, 1) cut by the end, (10, 20), (11, 21), then the rollout's last step
+        // pairs with itself.
+        assert_eq!(mb.next_obs, [10.0, 1.0, 20.0, 21.0, 20.0, 21.0]);
+        gather(&mut mb, &r, &[0, 1], false);
+        assert!(mb.next_obs.is_empty());
+    }
+
+    #[test]
     fn augmentation_appends_mirror_images_and_keeps_the_kl_on_the_originals() {
         let perm = |src: &[usize], sign: &[f32]| SignedPerm {
             src: src.to_vec(),
