@@ -262,7 +262,7 @@ pub fn smoothness_answer(
         Some(anybipe_runfiles::round::SmoothnessAnswer {
             coef: coef.max(SMOOTHNESS_ANSWER),
             reason: format!(
-                "SA's action_rate check failed in the evaluation this round reads: its trainings add CAPS smoothness (temporal and spatial coefficients at least {})",
+                "SA's action_rate check failed in the evaluation this round reads (CAPS temporal and spatial weights at least {})",
                 coef.max(SMOOTHNESS_ANSWER)
             ),
         })
