@@ -50,12 +50,12 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
 /// The feedback of a later iteration and the best candidate's code.
 fn feedback_context(
     previous: &Path,
+    round: &RoundReport,
     trained: &Path,
     best: &str,
     evaluation: Option<&Path>,
     training_failures: Option<&Path>,
 ) -> Result<FeedbackContext> {
-    let round: RoundReport = read_json(&previous.join(ROUND_FILE))?;
     let best_report = round
         .candidates
         .iter()
@@ -196,20 +196,28 @@ pub fn run(args: DesignArgs) -> Result<()> {
         .with_context(|| format!("creating {}", prompt_dir.display()))?;
     anybipe_runfiles::write_atomic(&prompt_dir.join("system.md"), system.as_bytes())?;
     anybipe_runfiles::write_atomic(&prompt_dir.join("task.md"), task_text.as_bytes())?;
+    // The previous round (a later iteration): its candidates for the feedback, its smoothness
+    // answer to keep.
+    let previous_round: Option<RoundReport> = match &args.previous {
+        Some(p) => Some(read_json(&p.join(ROUND_FILE))?),
+        None => None,
+    };
     let feedback = match (
         &args.previous,
+        &previous_round,
         &args.trained,
         &args.best,
         &args.reference_run,
     ) {
-        (Some(p), Some(t), Some(b), _) => Some(feedback_context(
+        (Some(p), Some(round), Some(t), Some(b), _) => Some(feedback_context(
             p,
+            round,
             t,
             b,
             args.evaluation.as_deref(),
             args.training_failures.as_deref(),
         )?),
-        (None, _, _, Some(r)) => Some(trained_feedback(
+        (None, _, _, _, Some(r)) => Some(trained_feedback(
             reference_source(&robot)?.to_string(),
             r,
             args.evaluation.as_deref(),
@@ -240,12 +248,10 @@ pub fn run(args: DesignArgs) -> Result<()> {
         .as_ref()
         .and_then(|f| f.evaluation.as_deref())
         .map(anybipe_llm::designer::Steering::from_feedback);
-    let previous_smoothness = match &args.previous {
-        Some(p) => read_json::<RoundReport>(&p.join(ROUND_FILE))?.smoothness,
-        None => None,
-    };
-    let smoothness =
-        anybipe_llm::designer::smoothness_answer(steering.as_ref(), previous_smoothness.as_ref());
+    let smoothness = anybipe_llm::designer::smoothness_answer(
+        steering.as_ref(),
+        previous_round.as_ref().and_then(|r| r.smoothness.as_ref()),
+    );
     let mut opts = anybipe_candidates::BatchOptions::new(
         &args.out.join(CANDIDATES_DIR),
         &path,
