@@ -46,6 +46,9 @@ pub struct Context<'a> {
 /// Seconds after a command change that tracking figures skip (the robot's transient).
 const SETTLE_S: f64 = 1.0;
 
+/// Table 2's row of the share of tracking steps with no foot on the ground.
+pub const FLIGHT_FIGURE: &str = "no foot on the ground";
+
 fn mismatch(path: &Path, message: String) -> EvalError {
     EvalError::Mismatch {
         path: path.to_path_buf(),
@@ -340,7 +343,8 @@ pub fn estimate(
             since_change = 0.0;
         }
         if since_change >= SETTLE_S {
-            figures.add(rec.command, &st, &offsets, dt);
+            let truth = log.sim.get(k).map(StepTruth::of);
+            figures.add(rec.command, &st, truth.as_ref(), &e.contacts, &offsets, dt);
         }
         since_change += dt;
     }
@@ -455,21 +459,71 @@ struct FigureAcc {
     feet_n: f64,
     feet_sum: f64,
     feet_min: Option<f64>,
+    /// Whether the velocity figures come from a simulator's truth.
+    truth: bool,
+    /// Moving steps with no foot on the ground, of `track_n`.
+    flight_n: f64,
+}
+
+/// A foot carrying less than this vertical force (N) counts as off the ground in a simulator's
+/// truth.
+const FLIGHT_FORCE_N: f64 = 5.0;
+
+/// What a simulator knows at one step that the figures prefer over the estimate: the base's true
+/// velocity (base frame) and which feet carry load.
+struct StepTruth {
+    base_lin_vel: [f64; 3],
+    loaded: usize,
+}
+
+impl StepTruth {
+    fn of(t: &crate::tracker::SimTruth) -> Self {
+        Self {
+            base_lin_vel: t.base_lin_vel,
+            loaded: t
+                .foot_forces
+                .iter()
+                .filter(|f| f[2] > FLIGHT_FORCE_N)
+                .count(),
+        }
+    }
 }
 
 impl FigureAcc {
-    fn add(&mut self, cmd: [f64; 3], st: &State, offsets: &[[f64; 3]], dt: f64) {
+    /// One step's figures. The velocity figures read the truth where the log has it (a twin
+    /// run): whether a policy walks is a fact of the motion, not of how well leg odometry sees it
+    /// (a hopping or shuffling gait leaves no foot still, and odometry reads it as standing).
+    /// Real logs have only the estimate.
+    fn add(
+        &mut self,
+        cmd: [f64; 3],
+        st: &State,
+        truth: Option<&StepTruth>,
+        contacts: &[bool],
+        offsets: &[[f64; 3]],
+        dt: f64,
+    ) {
         let moving = cmd.iter().any(|c| *c != 0.0);
-        let v = st.base_lin_vel;
+        let v = match truth {
+            Some(t) => {
+                self.truth = true;
+                t.base_lin_vel
+            }
+            None => st.base_lin_vel.map(f64::from),
+        };
         if moving {
             self.track_n += 1.0;
-            self.vx += v[0] as f64;
+            let on_ground = truth.map_or(contacts.iter().filter(|c| **c).count(), |t| t.loaded);
+            if on_ground == 0 {
+                self.flight_n += 1.0;
+            }
+            self.vx += v[0];
             self.vx_cmd += cmd[0];
             self.wz += st.base_ang_vel[2] as f64;
             self.wz_cmd += cmd[2];
         } else {
             self.zero_s += dt;
-            let speed = ((v[0] * v[0] + v[1] * v[1]) as f64).sqrt();
+            let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
             if speed < 0.1 && (st.base_ang_vel[2] as f64).abs() < 0.2 {
                 self.still_s += dt;
             }
@@ -493,7 +547,8 @@ impl FigureAcc {
             unit: unit.into(),
         };
         let mut out = Vec::new();
-        if self.track_n > 0.0 && map.available("base_lin_vel") {
+        let velocity = self.truth || map.available("base_lin_vel");
+        if self.track_n > 0.0 && velocity {
             out.push(fig(
                 anybipe_runfiles::evaluation::FORWARD_FIGURE,
                 self.vx / self.track_n,
@@ -509,8 +564,17 @@ impl FigureAcc {
                 "rad/s",
             ));
         }
-        if self.zero_s > 0.0 && map.available("base_lin_vel") {
+        if self.zero_s > 0.0 && velocity {
             out.push(fig("standing still", self.still_s, self.zero_s, "s"));
+        }
+        if self.track_n > 0.0 && (self.truth || map.available("feet_contact")) {
+            // A walking gait always has a foot down; hopping and running have flight phases.
+            out.push(fig(
+                FLIGHT_FIGURE,
+                self.flight_n / self.track_n,
+                0.0,
+                "share of tracking",
+            ));
         }
         if self.feet_n > 0.0 && map.available("feet_pos") {
             out.push(fig(

@@ -2,13 +2,13 @@
 //! our exporter, twin logs read back, hand-written "robot" logs, and bad input refused by name.
 use anybipe_eval::config::SafetyConfig;
 use anybipe_eval::evaluation::{Evaluation, EvaluationFiles, Request, evaluate};
-use anybipe_eval::homomorphic::{Context, TermReads, estimate, monitor_reads};
+use anybipe_eval::homomorphic::{Context, FLIGHT_FIGURE, TermReads, estimate, monitor_reads};
 use anybipe_eval::mapping::Mapping;
 use anybipe_eval::safety::{Level, Light, Status, assess};
 use anybipe_eval::twin::Twin;
 use anybipe_eval::{
-    EvalError, Event, EventKind, Imu, Log, Meta, SCHEMA_VERSION, StepRecord, TrackerWriter,
-    TwinConfig,
+    EvalError, Event, EventKind, Imu, Log, Meta, SCHEMA_VERSION, SimTruth, StepRecord,
+    TrackerWriter, TwinConfig,
 };
 use anybipe_policy::{OnnxPolicy, export_linear};
 use anybipe_rewards::reference;
@@ -578,6 +578,102 @@ fn f_on_a_robot_log_remaps_joints_and_refuses_what_it_cannot_read() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("no joint `") && err.contains("elbow"), "{err}");
+}
+
+#[test]
+fn the_velocity_figures_of_a_simulators_log_read_its_truth_not_the_odometry() {
+    // The joints never move, so leg odometry sees a robot standing still; the simulator's truth
+    // says it moves at 0.8 m/s and has both feet off the ground every fourth step (a hop).
+    let (task, _, model) = pointfoot();
+    let d = dir("f_truth");
+    let names: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
+    let steps = 200;
+    let write = |path: &Path, truth: bool| {
+        let mut w = TrackerWriter::create(
+            path,
+            &Meta {
+                schema_version: SCHEMA_VERSION,
+                robot: "pointfoot".into(),
+                source: "twin:flat".into(),
+                joint_names: names.clone(),
+                feet: vec!["foot_L".into(), "foot_R".into()],
+                control_dt: 0.02,
+            },
+        )
+        .unwrap();
+        for k in 0..steps {
+            let t = k as f64 * 0.02;
+            w.step(&StepRecord {
+                t,
+                imu: Imu {
+                    quat: [1.0, 0.0, 0.0, 0.0],
+                    gyro: [0.0; 3],
+                    acc: None,
+                },
+                joint_pos: model.joints.iter().map(|j| j.default).collect(),
+                joint_vel: vec![0.0; names.len()],
+                joint_torque: vec![0.0; names.len()],
+                command: [1.0, 0.0, 0.0],
+                action: vec![0.0; names.len()],
+                foot_contacts: None,
+                foot_forces: None,
+            })
+            .unwrap();
+            if truth {
+                let load = if k % 4 == 0 { 0.0 } else { 100.0 };
+                w.sim(&SimTruth {
+                    t,
+                    base_pos: [0.8 * t, 0.0, 0.6],
+                    base_quat: Some([1.0, 0.0, 0.0, 0.0]),
+                    base_lin_vel: [0.8, 0.0, 0.0],
+                    foot_forces: vec![[0.0, 0.0, load]; 2],
+                    self_collisions: 0,
+                })
+                .unwrap();
+            }
+        }
+        w.finish().unwrap();
+    };
+    let mapping = Mapping::default();
+    let ctx = Context {
+        task: &task,
+        robot: &model,
+        mapping: &mapping,
+        estimator_alpha: 0.2,
+        feet_distance_target: 0.1,
+    };
+    let reward = reference::for_robot("pointfoot").unwrap();
+    let reads = reads_of("pointfoot");
+    let figure = |e: &anybipe_runfiles::evaluation::WorldEstimate, name: &str| {
+        e.figures
+            .iter()
+            .find(|f| f.name == name)
+            .unwrap_or_else(|| panic!("no figure `{name}` in {:?}", e.figures))
+            .value
+    };
+    let sim = d.join("sim.mcap");
+    write(&sim, true);
+    let e = estimate(&Log::read(&sim).unwrap(), &sim, &ctx, &reward, &reads, None).unwrap();
+    let forward = anybipe_runfiles::evaluation::FORWARD_FIGURE;
+    assert!((figure(&e, forward) - 0.8).abs() < 1e-9);
+    assert!((figure(&e, FLIGHT_FIGURE) - 0.25).abs() < 0.02);
+    // The estimate stays in its own row, so a reader sees how far odometry was off.
+    let err = figure(&e, "velocity estimate error (RMS, forward)");
+    assert!((err - 0.8).abs() < 0.05, "{err}");
+    // The same motion without the truth (a robot's log): only the odometry, which saw nothing.
+    let real = d.join("real.mcap");
+    write(&real, false);
+    let e = estimate(
+        &Log::read(&real).unwrap(),
+        &real,
+        &ctx,
+        &reward,
+        &reads,
+        None,
+    )
+    .unwrap();
+    assert!(figure(&e, forward).abs() < 1e-9);
+    assert_eq!(figure(&e, FLIGHT_FIGURE), 0.0);
 }
 
 #[test]
