@@ -209,6 +209,14 @@ pub fn dof_pos_limits(s: &State) -> f32 {
 /// What a failed SA check asks of the reward, read from the evaluation feedback as an LLM would:
 /// (check name, the terms that answer it, the library term to add when the reward has none).
 const SA_STEERING: &[(&str, &[&str], &str)] = &[
+    // A fall ends the episode: a larger alive bonus makes every second standing worth more.
+    ("fall", &["alive", "survival"], "alive"),
+    // Legs that touch cross under the body: keep the feet apart.
+    (
+        "self_collision",
+        &["feet_distance", "collision"],
+        "feet_distance",
+    ),
     ("dof_limits", &["dof_pos_limits"], "dof_pos_limits"),
     (
         "action_rate",

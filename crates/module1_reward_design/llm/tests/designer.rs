@@ -172,6 +172,64 @@ fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for()
 }
 
 #[test]
+fn every_sa_check_that_fails_is_answered_in_every_candidate_of_the_next_round() {
+    use anybipe_llm::designer::Steering;
+    // SA's checks as `anybipe eval` names them (eval/src/safety.rs), base level then warning.
+    let checks = [
+        "fall",
+        "self_collision",
+        "dof_limits",
+        "torque_limits",
+        "feet_contact_forces",
+        "action_rate",
+        "total_torque",
+        "gravity_deviation",
+    ];
+    for robot in ["pointfoot", "h1"] {
+        let template = &Designer::new(7, &references())
+            .propose(source_for_robot(robot).unwrap(), None, None, 1)
+            .unwrap()[0];
+        for check in checks {
+            let feedback = format!(
+                "Safety check SA (base level: ...; warning level: ...):\n- twin:flat: RED\n  - {check} (base level): what went wrong\n"
+            );
+            let st = Steering::from_feedback(&feedback);
+            assert_eq!(st.failed_checks, [check]);
+            let out = Designer::new(3, &references())
+                .propose(template, None, Some(&st), 4)
+                .unwrap();
+            for src in &out {
+                validate(src, &anybipe_rewards::monitor::is_reserved)
+                    .unwrap_or_else(|e| panic!("{robot}, {check}: {}\n{src}", e.feedback()));
+                let note = format!("SA's {check} check failed: ");
+                let line = src
+                    .lines()
+                    .find(|l| l.contains(&note))
+                    .unwrap_or_else(|| panic!("{robot}: no answer to {check}\n{src}"));
+                // The answer is a term scaled x3 that the template has, or one added to it.
+                // The notes sit in the header, `; `-separated, the last one ending in a full stop.
+                let answer = line.split(&note).nth(1).unwrap().split(';').next().unwrap();
+                let answer = answer.trim_end_matches('.');
+                if let Some(name) = answer.strip_suffix(" scaled up x3") {
+                    let ratio = scale(src, name) / scale(template, name);
+                    assert!((ratio - 3.0).abs() < 1e-3, "{robot}, {check}: {line}");
+                } else {
+                    let added = answer
+                        .strip_prefix("added ")
+                        .and_then(|a| a.split(' ').next())
+                        .unwrap_or_else(|| panic!("{robot}, {check}: {line}"));
+                    assert!(
+                        src.contains(&format!("pub fn {added}(")),
+                        "{robot}, {check}: {src}"
+                    );
+                    assert!(!template.contains(&format!("pub fn {added}(")), "{line}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn a_failed_action_rate_check_asks_the_rounds_trainings_for_smoothness_and_later_rounds_keep_it() {
     use anybipe_llm::designer::{SMOOTHNESS_ANSWER, Steering, smoothness_answer};
     let feedback = |check: &str| {
