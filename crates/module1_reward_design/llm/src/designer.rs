@@ -223,10 +223,12 @@ const SA_STEERING: &[(&str, &[&str], &str)] = &[
         &["action_rate", "action_rate_l2"],
         "action_rate_l2",
     ),
+    // A motor at its limit: penalise torque past the soft limit (a squared-torque term barely
+    // moved the H1's saturated 40 N m ankle in the loop, docs/results/humanoids.md).
     (
         "torque_limits",
         &["torque_limits", "torques", "torques_l2"],
-        "torques_l2",
+        "torque_limits",
     ),
     ("total_torque", &["torques", "torques_l2"], "torques_l2"),
     (
