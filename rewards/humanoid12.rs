@@ -149,3 +149,11 @@ pub fn contact(s: &State) -> f32 {
 pub fn collision(s: &State) -> f32 {
     -1.0 * s.body_contact.iter().filter(|c| **c).count() as f32
 }
+
+/// Exactly one foot on the ground while commanded to move: a walking gait, not a hop. Without it
+/// this robot learnt to hop forward on both feet (docs/results/humanoids.md).
+pub fn single_stance(s: &State) -> f32 {
+    let moving = s.commands[0].abs() + s.commands[1].abs() + s.commands[2].abs() > 0.1;
+    let down = s.feet_contact.iter().filter(|c| **c).count();
+    if moving && down == 1 { 0.5 } else { 0.0 }
+}

@@ -93,6 +93,7 @@ reward_file!(
         feet_swing_height,
         contact,
         collision,
+        single_stance,
     ]
 );
 
