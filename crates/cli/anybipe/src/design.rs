@@ -9,7 +9,7 @@ use anybipe_llm::round::RoundReport;
 use anybipe_llm::round::{Source, run_round};
 use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
 use anybipe_rewards::reflection::Reflection;
-use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, ROUND_FILE, SOURCE_FILE};
+use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, ROUND_FILE, SOURCE_FILE, SteeringReport};
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use anybipe_stages::DesignArgs;
 use anyhow::{Context, Result, bail};
@@ -260,6 +260,8 @@ pub fn run(args: DesignArgs) -> Result<()> {
     opts.cpu_seconds = 20;
     let client;
     let mut designer;
+    // The offline designer's changes in answer to the evaluation (an LLM's are in its code).
+    let mut offline_answers: Vec<String> = Vec::new();
     let source = if use_llm {
         client = LlmClient::new(
             cfg,
@@ -299,6 +301,11 @@ pub fn run(args: DesignArgs) -> Result<()> {
                     .map_or("not measured".into(), |r| format!("{:.0} %", 100.0 * r))
             );
         }
+        if let Some(st) = &steering {
+            offline_answers = designer
+                .steering_notes(&template, st)
+                .map_err(|e| anyhow::anyhow!("offline designer: {e}"))?;
+        }
         Source::Offline {
             designer: &mut designer,
             template,
@@ -310,6 +317,20 @@ pub fn run(args: DesignArgs) -> Result<()> {
     if let Some(a) = &smoothness {
         println!("training: CAPS smoothness {} ({})", a.coef, a.reason);
     }
+    report.steering = steering.as_ref().map(|st| SteeringReport {
+        failed_checks: st.failed_checks.clone(),
+        forward_tracking: st.forward_tracking,
+        answers: if use_llm {
+            st.failed_checks
+                .iter()
+                .map(|c| {
+                    format!("SA's {c} check failed: in the feedback prompt, for the LLM to answer")
+                })
+                .collect()
+        } else {
+            offline_answers.clone()
+        },
+    });
     report.smoothness = smoothness;
     for c in &report.candidates {
         let first = c.headline();

@@ -200,6 +200,25 @@ pub struct RoundReport {
     /// the task's own `[train]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothness: Option<SmoothnessAnswer>,
+    /// What the evaluation this round read asked for, and what the round changed in answer (none:
+    /// no evaluation yet).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steering: Option<SteeringReport>,
+}
+
+/// A design round's answer to the evaluation it read (the previous best's, or R_ref's): SA's
+/// failed checks and the twin's tracking, and each change made for them, so a report shows the
+/// loop acting on safety.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteeringReport {
+    /// SA checks that failed in that evaluation, in its order (`dof_limits`, `action_rate`, ...).
+    pub failed_checks: Vec<String>,
+    /// The twin's tracked share of the commanded forward velocity, when measured.
+    pub forward_tracking: Option<f64>,
+    /// Each change, in words (`SA's dof_limits check failed: dof_pos_limits scaled up x3`). For
+    /// an LLM round, what its feedback prompt asked it to answer (its answer is its code).
+    pub answers: Vec<String>,
 }
 
 /// A training option a design round asks of its candidates' trainings in answer to SA: CAPS

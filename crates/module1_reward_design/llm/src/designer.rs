@@ -461,6 +461,17 @@ impl Designer {
         }
     }
 
+    /// What [`Designer::propose`] changes in `template` in answer to `steering`, one note per
+    /// change (the notes its candidates' headers carry).
+    pub fn steering_notes(
+        &self,
+        template: &str,
+        steering: &Steering,
+    ) -> Result<Vec<String>, DesignError> {
+        let mut form = Form::parse(template)?;
+        Ok(self.steer(&mut form, steering).1)
+    }
+
     /// Proposes `k` candidates from `template` (the best candidate so far), guided by its reward
     /// reflection and by what its evaluation said (`steering`: failed SA checks and the twin's
     /// tracking), when there are.

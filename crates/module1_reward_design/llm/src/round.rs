@@ -118,6 +118,7 @@ pub fn run_round(
                 ledger: None,
                 errors: Vec::new(),
                 smoothness: None,
+                steering: None,
             })
         }
         Source::Llm(client) => {
@@ -191,6 +192,7 @@ pub fn run_round(
                 ledger: Some(client.ledger().summary()),
                 errors,
                 smoothness: None,
+                steering: None,
             })
         }
     }

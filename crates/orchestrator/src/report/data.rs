@@ -7,7 +7,9 @@ use crate::manifest::{
 };
 use anybipe_runfiles::evaluation::TABLE_FILE;
 use anybipe_runfiles::ledger::LEDGER_FILE;
-use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, SOURCE_FILE};
+use anybipe_runfiles::round::{
+    CANDIDATES_DIR, LLM_DIR, ROUND_FILE, RoundReport, SOURCE_FILE, SmoothnessAnswer, SteeringReport,
+};
 use anybipe_tensorboard::reader::{Scalars, read_scalars};
 use std::path::{Path, PathBuf};
 
@@ -37,6 +39,10 @@ pub struct IterationRow {
     pub best_safe: Option<String>,
     /// LLM tokens paid (prompt, completion), replayed answers, USD; `None` for the offline designer.
     pub tokens: Option<(u64, u64, usize, f64)>,
+    /// What the round's design read from the evaluation before it and changed in answer, and
+    /// the smoothness it asked of its trainings (from its `round.json`).
+    pub steering: Option<SteeringReport>,
+    pub smoothness: Option<SmoothnessAnswer>,
 }
 
 impl IterationRow {
@@ -282,6 +288,8 @@ impl ReportData {
         let mut fixed_iterations = 0;
         for it in &manifest.iterations {
             let idir = iteration_dir(dir, it.index);
+            let round: Option<RoundReport> =
+                anybipe_runfiles::read_json(&idir.join(DESIGN_DIR).join(ROUND_FILE)).ok();
             let candidates: Vec<CandidateRow> = it
                 .candidates
                 .iter()
@@ -304,6 +312,8 @@ impl ReportData {
                 best: it.best.clone(),
                 best_safe: it.best_safe.clone(),
                 tokens: tokens(&idir),
+                steering: round.as_ref().and_then(|r| r.steering.clone()),
+                smoothness: round.and_then(|r| r.smoothness),
             });
         }
         let reference = dir.join(REFERENCE_DIR);

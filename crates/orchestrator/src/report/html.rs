@@ -1,6 +1,6 @@
 //! The report as one HTML page (inline CSS and SVG, no scripts, no fetches) and the videos of
 //! the run folder it sits in, referenced relatively: the folder is what a person copies.
-use super::data::{CandidateRow, ReportData, VideoRow};
+use super::data::{CandidateRow, IterationRow, ReportData, VideoRow};
 use super::num;
 use super::svg::{escape, line_chart};
 use crate::manifest::CandidateRecord;
@@ -189,6 +189,8 @@ pub fn render_html(d: &ReportData) -> String {
         escape(&d.reference_summary())
     ));
 
+    h.push_str(&steering_table(&d.iterations));
+
     // SA lights per candidate.
     h.push_str("<h2>Candidates and SA lights</h2><table id=\"candidates\"><tr><th>iteration</th><th>candidate</th><th>category</th><th>trained to</th><th>training ended</th><th>E_train</th><th>score</th><th>SA</th><th>reality</th></tr>");
     for it in &d.iterations {
@@ -307,9 +309,114 @@ pub fn render_html(d: &ReportData) -> String {
     h
 }
 
+/// Per iteration: what the evaluation its design read asked for (SA's failed checks, the twin's
+/// tracking) and what the round changed in answer: reward terms and the trainings' smoothness.
+fn steering_table(iterations: &[IterationRow]) -> String {
+    let mut h = String::from(
+        "<h2>What SA asked and how the loop answered</h2><table id=\"steering\"><tr><th>iteration</th><th>evaluation it read</th><th>failed SA checks</th><th>forward tracking</th><th>what the round changed</th></tr>",
+    );
+    for it in iterations {
+        let read = if it.index == 0 {
+            "R_ref's".to_string()
+        } else {
+            format!("iteration {}'s best", it.index - 1)
+        };
+        let (checks, tracking, mut answers) = match &it.steering {
+            Some(s) => (
+                if s.failed_checks.is_empty() {
+                    "none".to_string()
+                } else {
+                    s.failed_checks.join(", ")
+                },
+                s.forward_tracking
+                    .map_or("-".into(), |r| format!("{:.0} %", 100.0 * r)),
+                s.answers.clone(),
+            ),
+            None => ("no evaluation".into(), "-".into(), Vec::new()),
+        };
+        if let Some(a) = &it.smoothness {
+            answers.push(format!(
+                "trainings with CAPS smoothness {}: {}",
+                a.coef, a.reason
+            ));
+        }
+        let changed = if answers.is_empty() {
+            "nothing in answer".to_string()
+        } else {
+            let items: String = answers
+                .iter()
+                .map(|a| format!("<li>{}</li>", escape(a)))
+                .collect();
+            format!("<ul>{items}</ul>")
+        };
+        h.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"num\">{}</td><td>{}</td></tr>",
+            it.index,
+            escape(&read),
+            escape(&checks),
+            escape(&tracking),
+            changed
+        ));
+    }
+    h.push_str("</table>");
+    h
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use anybipe_runfiles::round::{SmoothnessAnswer, SteeringReport};
+
+    fn iteration(index: usize, steering: Option<SteeringReport>) -> IterationRow {
+        IterationRow {
+            index,
+            source: "offline designer (no LLM)".into(),
+            success_rate: (1.0, 1.0),
+            candidates: Vec::new(),
+            best: None,
+            best_safe: None,
+            tokens: None,
+            steering,
+            smoothness: None,
+        }
+    }
+
+    #[test]
+    fn the_steering_table_shows_each_failed_check_and_the_answer_of_the_next_round() {
+        let mut first = iteration(
+            0,
+            Some(SteeringReport {
+                failed_checks: vec!["torque_limits".into(), "action_rate".into()],
+                forward_tracking: Some(0.91),
+                answers: vec![
+                    "SA's torque_limits check failed: added torque_limits from the library".into(),
+                    "SA's action_rate check failed: action_rate scaled up x3".into(),
+                ],
+            }),
+        );
+        first.smoothness = Some(SmoothnessAnswer {
+            coef: 0.05,
+            reason: "SA's action_rate check failed".into(),
+        });
+        let second = iteration(
+            1,
+            Some(SteeringReport {
+                failed_checks: Vec::new(),
+                forward_tracking: None,
+                answers: Vec::new(),
+            }),
+        );
+        let html = steering_table(&[first, second, iteration(2, None)]);
+        assert_eq!(html.matches("<tr>").count(), 4, "{html}");
+        let row = |i: usize| html.split("<tr>").nth(i + 2).unwrap();
+        assert!(row(0).contains("R_ref's") && row(0).contains("torque_limits, action_rate"));
+        assert!(row(0).contains("<li>SA's torque_limits check failed: added torque_limits"));
+        assert!(row(0).contains("<li>trainings with CAPS smoothness 0.05"));
+        assert!(row(0).contains("91 %"));
+        assert!(row(1).contains("iteration 0's best") && row(1).contains("nothing in answer"));
+        assert!(row(1).contains("<td>none</td>"));
+        assert!(row(2).contains("no evaluation"));
+    }
 
     #[test]
     fn markdown_tables_become_html_tables() {
