@@ -148,3 +148,11 @@ pub fn contact(s: &State) -> f32 {
     }
     0.18 * r
 }
+
+/// Exactly one foot on the ground while commanded to move: a walking gait, not a hop or a
+/// two-footed stand (with it Menagerie's H1 walks; without it, it stood, docs/results/humanoids.md).
+pub fn single_stance(s: &State) -> f32 {
+    let moving = s.commands[0].abs() + s.commands[1].abs() + s.commands[2].abs() > 0.1;
+    let down = s.feet_contact.iter().filter(|c| **c).count();
+    if moving && down == 1 { 0.5 } else { 0.0 }
+}

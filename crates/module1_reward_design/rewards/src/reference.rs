@@ -118,6 +118,7 @@ reward_file!(
         collision,
         alive,
         contact,
+        single_stance,
     ]
 );
 
