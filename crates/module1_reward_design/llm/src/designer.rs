@@ -288,6 +288,55 @@ pub fn smoothness_answer(
     }
 }
 
+/// What the feedback prompt says of SA's failed checks, in words: per check, SA's own line (what
+/// failed, by how much) and the terms that answer it, the answers the offline designer makes.
+/// Empty when no check failed.
+pub fn safety_hints(evaluation: &str) -> String {
+    let mut seen: Vec<&str> = Vec::new();
+    let mut out = String::new();
+    for line in evaluation.lines() {
+        let Some(rest) = line.trim_start().strip_prefix("- ") else {
+            continue;
+        };
+        let Some((name, level_detail)) = rest.split_once(" (") else {
+            continue;
+        };
+        let Some((level, detail)) = level_detail.split_once("): ") else {
+            continue;
+        };
+        if !matches!(level, "base level" | "warning level") || seen.contains(&name) {
+            continue;
+        }
+        seen.push(name);
+        let answer = match SA_STEERING.iter().find(|(c, ..)| *c == name) {
+            Some((_, terms, add)) => format!(
+                "Answer it with {} (scale it up, or add `{add}` if the reward has none)",
+                terms
+                    .iter()
+                    .map(|t| format!("`{t}`"))
+                    .collect::<Vec<_>>()
+                    .join(" or ")
+            ),
+            None => "No term is known to answer it: change what makes it fail".into(),
+        };
+        let smooth = if name == "action_rate" {
+            "; the trainings also get CAPS smoothness in the loss"
+        } else {
+            ""
+        };
+        out.push_str(&format!(
+            "- `{name}` ({level}) failed: {}. {answer}{smooth}.\n",
+            detail.trim_end_matches('.')
+        ));
+    }
+    if out.is_empty() {
+        return out;
+    }
+    format!(
+        "## What SA asks of the reward\nA policy must pass SA's base level before it may run on the robot.\n{out}"
+    )
+}
+
 /// What the evaluation feedback (`feedback.md` of `anybipe eval`) says the next reward must fix.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Steering {

@@ -231,6 +231,13 @@ pub fn feedback_prompt(t: &Templates, f: &FeedbackContext) -> Result<String, Llm
         ("reflection", f.reflection.feedback()),
         ("e_train", format!("{:.3}", f.e_train)),
         ("evaluation", f.evaluation.clone().unwrap_or_default()),
+        (
+            "safety",
+            f.evaluation
+                .as_deref()
+                .map(crate::designer::safety_hints)
+                .unwrap_or_default(),
+        ),
         ("failures", failures),
     ]);
     render(&t.texts[2], &t.origins[2], &vars)

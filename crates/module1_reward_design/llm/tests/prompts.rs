@@ -57,6 +57,39 @@ fn the_feedback_prompt_matches_its_snapshot() {
 }
 
 #[test]
+fn the_feedback_prompt_says_which_sa_check_failed_by_how_much_and_the_terms_that_answer_it() {
+    let mut f = feedback_context();
+    f.evaluation = Some(
+        "Safety check SA (base level: ...; warning level: ...):
+- twin:flat: RED
+  - dof_limits (base level): `abad_L_joint` 0.067 rad past its limit in 3.1 % of steps (allowed 0.0 %)
+  - action_rate (warning level): joint targets moving at up to 14.2 rad/s in 61 % of steps
+- twin:rough: RED
+  - dof_limits (base level): `knee_R_joint` 0.10 rad past its limit in 1.0 % of steps
+"
+        .into(),
+    );
+    let text = prompts::feedback_prompt(&Templates::builtin(), &f).unwrap();
+    let section = text
+        .split("## What SA asks of the reward\n")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no SA section:\n{text}"));
+    let lines: Vec<&str> = section.lines().filter(|l| l.starts_with("- `")).collect();
+    // One line per check (the first world's figure), in SA's order.
+    assert_eq!(lines.len(), 2, "{section}");
+    assert!(lines[0].starts_with(
+        "- `dof_limits` (base level) failed: `abad_L_joint` 0.067 rad past its limit in 3.1 %"
+    ));
+    assert!(lines[0].contains("`dof_pos_limits`"), "{}", lines[0]);
+    assert!(lines[1].contains("14.2 rad/s in 61 %") && lines[1].contains("`action_rate`"));
+    assert!(lines[1].contains("CAPS smoothness"), "{}", lines[1]);
+    // Without an evaluation, or with every check passed, there is no such section.
+    f.evaluation = Some("- twin:flat: GREEN (all checks passed)\n".into());
+    let text = prompts::feedback_prompt(&Templates::builtin(), &f).unwrap();
+    assert!(!text.contains("What SA asks"), "{text}");
+}
+
+#[test]
 fn the_task_prompt_and_a_conversation_in_eureka_shape() {
     let t = Templates::builtin();
     let task = prompts::task_prompt(
