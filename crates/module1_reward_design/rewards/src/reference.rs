@@ -375,4 +375,39 @@ mod tests {
         );
         assert_eq!(v["collision"], -1.0);
     }
+
+    #[test]
+    fn single_stance_pays_one_foot_down_while_moving_not_a_hop_or_a_stand() {
+        let pose = [
+            -0.2, 0.0, 0.0, 0.4, -0.2, 0.0, -0.2, 0.0, 0.0, 0.4, -0.2, 0.0,
+        ];
+        let mut s = humanoid_in_step(12, &pose);
+        let generic_single = |s: &anybipe_state::State| {
+            use anybipe_state::RewardFn;
+            let (r, ..) = generic(Generic::Flat);
+            let mut out = vec![0.0; r.term_names().len()];
+            r.evaluate(s, &mut out);
+            let i = r
+                .term_names()
+                .iter()
+                .position(|n| n == "single_stance")
+                .unwrap();
+            out[i]
+        };
+        // Commanded to walk, one foot down: paid, by both rewards.
+        s.commands = [0.8, 0.0, 0.0, 0.0];
+        assert_eq!(evaluate("humanoid12", &s)["single_stance"], 0.5);
+        assert_eq!(generic_single(&s), 0.5);
+        // Both feet down (a hop's landing, a shuffle) or neither (its flight): nothing.
+        for contacts in [[true, true], [false, false]] {
+            s.feet_contact = contacts.to_vec();
+            assert_eq!(evaluate("humanoid12", &s)["single_stance"], 0.0);
+            assert_eq!(generic_single(&s), 0.0);
+        }
+        // Commanded to stand, one foot down: nothing (standing on two feet is not penalised).
+        s.feet_contact = vec![true, false];
+        s.commands = [0.0; 4];
+        assert_eq!(evaluate("humanoid12", &s)["single_stance"], 0.0);
+        assert_eq!(generic_single(&s), 0.0);
+    }
 }
