@@ -7,7 +7,7 @@
 //! the 2-core machine (2026-12-13, 5 rounds each): [128, 128] 1.63x of one thread, where letting
 //! `gemm` thread each product gave 0.91x (slower than one thread: a minibatch's products are
 //! too small to share); [512, 256, 128] 1.61x against 1.14x.
-//! gemm's AVX-512 kernels (feature `x86-v4`, commit cad82eb) against its AVX2 ones, the two builds
+//! gemm's AVX-512 kernels (feature `x86-v4`) against its AVX2 ones, the two builds
 //! run alternately (6 and 4 runs of 3 rounds, medians of the 2-thread line): [128, 128] 83 against
 //! 115 ms per update, [512, 256, 128] 680 against 1000 ms.
 //!
