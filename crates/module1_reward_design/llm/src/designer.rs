@@ -204,6 +204,39 @@ pub fn dof_pos_limits(s: &State) -> f32 {
     }
     -10.0 * out
 }
+/// Motor torques past 90 % of their limits (legged_gym's `torque_limits`).
+pub fn torque_limits(s: &State) -> f32 {
+    let over: f32 = s
+        .torques
+        .iter()
+        .zip(&s.torque_limits)
+        .map(|(t, l)| (t.abs() - 0.9 * l).max(0.0))
+        .sum();
+    -0.1 * over
+}
+/// A constant bonus for every step the robot stays up.
+pub fn alive(_s: &State) -> f32 {
+    0.15
+}
+/// Feet at least 0.1 m apart in the ground plane (legs that cross collide).
+pub fn feet_distance(s: &State) -> f32 {
+    if s.feet_pos.len() < 2 {
+        return 0.0;
+    }
+    let (a, b) = (s.feet_pos[0], s.feet_pos[1]);
+    let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+    -100.0 * (0.1 - d).clamp(0.0, 1.0)
+}
+/// Foot impacts beyond 1.5 body weights (SA warns at 3).
+pub fn feet_contact_forces(s: &State) -> f32 {
+    let weight = 1.5 * 9.81 * s.total_mass;
+    let excess: f32 = s
+        .feet_contact_forces
+        .iter()
+        .map(|f| ((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() - weight).max(0.0))
+        .sum();
+    -0.01 * excess
+}
 "#;
 
 /// What a failed SA check asks of the reward, read from the evaluation feedback as an LLM would:

@@ -110,6 +110,44 @@ fn designer_candidates_compile() {
         .unwrap();
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("designer");
     let _ = std::fs::remove_dir_all(&root);
+    // A reward of tracking alone, every SA check failed, and only the catalog as library: the
+    // candidate carries every catalog term that answers a check, and it compiles.
+    let bare = "use anybipe_state::State;\n/// Track.\npub fn tracking_lin_vel(s: &State) -> f32 {\n    (-(s.commands[0] - s.base_lin_vel[0]).powi(2) / 0.25).exp()\n}\n/// Turn.\npub fn tracking_ang_vel(s: &State) -> f32 {\n    0.5 * (-(s.commands[2] - s.base_ang_vel[2]).powi(2) / 0.25).exp()\n}\n";
+    let st = anybipe_llm::designer::Steering {
+        failed_checks: [
+            "fall",
+            "self_collision",
+            "dof_limits",
+            "torque_limits",
+            "feet_contact_forces",
+            "action_rate",
+            "total_torque",
+            "gravity_deviation",
+        ]
+        .map(String::from)
+        .to_vec(),
+        forward_tracking: None,
+    };
+    let all = Designer::new(3, &[])
+        .propose(bare, None, Some(&st), 1)
+        .unwrap();
+    for term in [
+        "alive",
+        "feet_distance",
+        "dof_pos_limits",
+        "torque_limits",
+        "feet_contact_forces",
+        "action_rate_l2",
+        "torques_l2",
+        "projected_gravity_xy_l2",
+    ] {
+        assert!(
+            all[0].contains(&format!("pub fn {term}(")),
+            "{term}\n{}",
+            all[0]
+        );
+    }
+    let out: Vec<String> = out.into_iter().chain(all).collect();
     for (i, src) in out.iter().enumerate() {
         match prepare(src, &root.join(format!("c{i}"))).unwrap() {
             Prepared::Ready { terms, .. } => assert!(terms.len() >= 2),
@@ -185,8 +223,10 @@ fn every_sa_check_that_fails_is_answered_in_every_candidate_of_the_next_round() 
         "total_torque",
         "gravity_deviation",
     ];
-    for robot in ["pointfoot", "h1"] {
-        let template = &Designer::new(7, &references())
+    for robot in ["pointfoot", "h1", "humanoid12"] {
+        // As `anybipe design` builds it: the robot's own reward and the catalog, nothing else.
+        let own = [(robot, source_for_robot(robot).unwrap())];
+        let template = &Designer::new(7, &own)
             .propose(source_for_robot(robot).unwrap(), None, None, 1)
             .unwrap()[0];
         for check in checks {
@@ -195,7 +235,7 @@ fn every_sa_check_that_fails_is_answered_in_every_candidate_of_the_next_round() 
             );
             let st = Steering::from_feedback(&feedback);
             assert_eq!(st.failed_checks, [check]);
-            let out = Designer::new(3, &references())
+            let out = Designer::new(3, &own)
                 .propose(template, None, Some(&st), 4)
                 .unwrap();
             for src in &out {
