@@ -102,6 +102,18 @@ fn candidates_validate_follow_guidance_and_repeat_with_the_seed() {
     );
 }
 
+/// SA's checks as `anybipe eval` names them (eval/src/safety.rs), base level then warning.
+const SA_CHECKS: [&str; 8] = [
+    "fall",
+    "self_collision",
+    "dof_limits",
+    "torque_limits",
+    "feet_contact_forces",
+    "action_rate",
+    "total_torque",
+    "gravity_deviation",
+];
+
 #[test]
 fn designer_candidates_compile() {
     let template = source_for_robot("h1").unwrap();
@@ -114,18 +126,7 @@ fn designer_candidates_compile() {
     // candidate carries every catalog term that answers a check, and it compiles.
     let bare = "use anybipe_state::State;\n/// Track.\npub fn tracking_lin_vel(s: &State) -> f32 {\n    (-(s.commands[0] - s.base_lin_vel[0]).powi(2) / 0.25).exp()\n}\n/// Turn.\npub fn tracking_ang_vel(s: &State) -> f32 {\n    0.5 * (-(s.commands[2] - s.base_ang_vel[2]).powi(2) / 0.25).exp()\n}\n";
     let st = anybipe_llm::designer::Steering {
-        failed_checks: [
-            "fall",
-            "self_collision",
-            "dof_limits",
-            "torque_limits",
-            "feet_contact_forces",
-            "action_rate",
-            "total_torque",
-            "gravity_deviation",
-        ]
-        .map(String::from)
-        .to_vec(),
+        failed_checks: SA_CHECKS.map(String::from).to_vec(),
         forward_tracking: None,
     };
     let all = Designer::new(3, &[])
@@ -212,17 +213,7 @@ fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for()
 #[test]
 fn every_sa_check_that_fails_is_answered_in_every_candidate_of_the_next_round() {
     use anybipe_llm::designer::Steering;
-    // SA's checks as `anybipe eval` names them (eval/src/safety.rs), base level then warning.
-    let checks = [
-        "fall",
-        "self_collision",
-        "dof_limits",
-        "torque_limits",
-        "feet_contact_forces",
-        "action_rate",
-        "total_torque",
-        "gravity_deviation",
-    ];
+    let checks = SA_CHECKS;
     for robot in ["pointfoot", "h1", "humanoid12"] {
         // As `anybipe design` builds it: the robot's own reward and the catalog, nothing else.
         let own = [(robot, source_for_robot(robot).unwrap())];

@@ -522,6 +522,22 @@ fn sa_is_green_on_a_calm_log_and_names_each_failure() {
     );
 }
 
+/// F's context for the point-foot logs of these tests: the mild estimator of the twin's
+/// defaults and a 0.1 m feet-distance target.
+fn robot_log_context<'a>(
+    task: &'a TaskConfig,
+    model: &'a RobotModel,
+    mapping: &'a Mapping,
+) -> Context<'a> {
+    Context {
+        task,
+        robot: model,
+        mapping,
+        estimator_alpha: 0.2,
+        feet_distance_target: 0.1,
+    }
+}
+
 #[test]
 fn f_on_a_robot_log_remaps_joints_and_refuses_what_it_cannot_read() {
     let (task, _, model) = pointfoot();
@@ -532,13 +548,7 @@ fn f_on_a_robot_log_remaps_joints_and_refuses_what_it_cannot_read() {
     });
     let log = Log::read(&path).unwrap();
     let mapping = Mapping::default();
-    let ctx = Context {
-        task: &task,
-        robot: &model,
-        mapping: &mapping,
-        estimator_alpha: 0.2,
-        feet_distance_target: 0.1,
-    };
+    let ctx = robot_log_context(&task, &model, &mapping);
     let reward = reference::for_robot("pointfoot").unwrap();
     let reads = reads_of("pointfoot");
     let e = estimate(&log, &path, &ctx, &reward, &reads, None).unwrap();
@@ -635,13 +645,7 @@ fn the_velocity_figures_of_a_simulators_log_read_its_truth_not_the_odometry() {
         w.finish().unwrap();
     };
     let mapping = Mapping::default();
-    let ctx = Context {
-        task: &task,
-        robot: &model,
-        mapping: &mapping,
-        estimator_alpha: 0.2,
-        feet_distance_target: 0.1,
-    };
+    let ctx = robot_log_context(&task, &model, &mapping);
     let reward = reference::for_robot("pointfoot").unwrap();
     let reads = reads_of("pointfoot");
     let figure = |e: &anybipe_runfiles::evaluation::WorldEstimate, name: &str| {
