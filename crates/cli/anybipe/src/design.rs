@@ -300,8 +300,6 @@ pub fn run(args: DesignArgs) -> Result<()> {
                 st.forward_tracking
                     .map_or("not measured".into(), |r| format!("{:.0} %", 100.0 * r))
             );
-        }
-        if let Some(st) = &steering {
             offline_answers = designer
                 .steering_notes(&template, st)
                 .map_err(|e| anyhow::anyhow!("offline designer: {e}"))?;

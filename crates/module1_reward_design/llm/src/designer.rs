@@ -327,17 +327,8 @@ pub fn smoothness_answer(
 pub fn safety_hints(evaluation: &str) -> String {
     let mut seen: Vec<&str> = Vec::new();
     let mut out = String::new();
-    for line in evaluation.lines() {
-        let Some(rest) = line.trim_start().strip_prefix("- ") else {
-            continue;
-        };
-        let Some((name, level_detail)) = rest.split_once(" (") else {
-            continue;
-        };
-        let Some((level, detail)) = level_detail.split_once("): ") else {
-            continue;
-        };
-        if !matches!(level, "base level" | "warning level") || seen.contains(&name) {
+    for (name, level, detail) in failed_check_lines(evaluation) {
+        if seen.contains(&name) {
             continue;
         }
         seen.push(name);
@@ -370,6 +361,17 @@ pub fn safety_hints(evaluation: &str) -> String {
     )
 }
 
+/// SA's failed checks in an evaluation feedback, its lines `  - <check> (<level>): <detail>`, as
+/// (check, level, detail), in order and per world (a check that failed in two worlds comes twice).
+fn failed_check_lines(text: &str) -> impl Iterator<Item = (&str, &str, &str)> {
+    text.lines().filter_map(|line| {
+        let rest = line.trim_start().strip_prefix("- ")?;
+        let (name, level_detail) = rest.split_once(" (")?;
+        let (level, detail) = level_detail.split_once("): ")?;
+        matches!(level, "base level" | "warning level").then_some((name, level, detail))
+    })
+}
+
 /// What the evaluation feedback (`feedback.md` of `anybipe eval`) says the next reward must fix.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Steering {
@@ -380,18 +382,16 @@ pub struct Steering {
 }
 
 impl Steering {
-    /// Reads the feedback text: the lines `  - <check> (base level): ...` or `(warning level)`
-    /// under SA's section, and the mapped figure `tracked forward velocity <v> (<target>) m/s`.
+    /// Reads the feedback text: SA's failed checks ([`failed_check_lines`]) and the mapped figure
+    /// `tracked forward velocity <v> (<target>) m/s`.
     pub fn from_feedback(text: &str) -> Self {
         let mut out = Steering::default();
-        for line in text.lines() {
-            if let Some(rest) = line.trim_start().strip_prefix("- ")
-                && let Some((name, _)) = rest.split_once(" (")
-                && (rest.contains("(base level):") || rest.contains("(warning level):"))
-                && !out.failed_checks.iter().any(|c| c == name)
-            {
+        for (name, ..) in failed_check_lines(text) {
+            if !out.failed_checks.iter().any(|c| c == name) {
                 out.failed_checks.push(name.to_string());
             }
+        }
+        for line in text.lines() {
             for part in line.split(';') {
                 let Some(fig) = part.split("tracked forward velocity ").nth(1) else {
                     continue;

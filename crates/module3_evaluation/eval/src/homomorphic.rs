@@ -235,7 +235,8 @@ pub fn estimate(
         });
         let e = est.update(quat, rec.imu.acc, &offsets, sensed.as_deref());
         // In a simulator's log, how far the estimate is from the truth (a sim-to-real figure).
-        if let Some(truth) = log.sim.get(k) {
+        let sim = log.sim.get(k);
+        if let Some(truth) = sim {
             let d = e.base_lin_vel[0] - truth.base_lin_vel[0];
             est_err.0 += d * d;
             est_err.1 += 1.0;
@@ -343,7 +344,7 @@ pub fn estimate(
             since_change = 0.0;
         }
         if since_change >= SETTLE_S {
-            let truth = log.sim.get(k).map(StepTruth::of);
+            let truth = sim.map(StepTruth::of);
             figures.add(rec.command, &st, truth.as_ref(), &e.contacts, &offsets, dt);
         }
         since_change += dt;
