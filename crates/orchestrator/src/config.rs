@@ -107,7 +107,8 @@ pub struct LoopConfig {
     pub reality_logs: String,
     /// Reality: a shell command that deploys a candidate that passed SA in the twin and writes
     /// the state-tracker log of the deployment to `$ANYBIPE_LOG` (it is given `$ANYBIPE_POLICY`,
-    /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`); empty: none.
+    /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`, and `$ANYBIPE_EVALUATION`, the
+    /// twin evaluation's folder that `anybipe deploy --evaluation` checks); empty: none.
     #[serde(default)]
     pub deploy_hook: String,
     /// Where stage jobs run: `local` (child processes of this machine) or `slurm` (batch jobs

@@ -136,6 +136,10 @@ pub struct Best {
     pub score: f64,
     pub policy: PathBuf,
     pub reward: PathBuf,
+    /// Its `evaluation.json` (SA's verdict on this policy file, which `anybipe deploy` checks);
+    /// absent in manifests written before it was recorded.
+    #[serde(default)]
+    pub evaluation: Option<PathBuf>,
 }
 
 impl CandidateRecord {

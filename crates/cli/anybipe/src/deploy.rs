@@ -14,8 +14,17 @@ use std::path::PathBuf;
 /// Arguments of `anybipe deploy`.
 #[derive(clap::Args)]
 pub struct DeployArgs {
-    /// The policy (ONNX, as `anybipe train` exports it; the one that passed SA).
+    /// The policy (ONNX, as `anybipe train` exports it). It runs only if its evaluation says SA
+    /// approved this very file (not red, and the SHA-256 it recorded is this file's).
     policy: PathBuf,
+    /// The policy's evaluation: an `anybipe eval --out` folder or its `evaluation.json`
+    /// (default: `evaluation.json` beside the policy, as in a run's `best/`).
+    #[arg(long)]
+    evaluation: Option<PathBuf>,
+    /// Run a policy that SA did not approve (red, or no evaluation of this file): for bench
+    /// tests and simulators only. The log records it as unapproved.
+    #[arg(long)]
+    unapproved: bool,
     /// Task file: observation layout, policy rate, [deploy] (the supervisor's thresholds) and
     /// [twin] (the velocity estimator's setting, and the world of `--robot sim`).
     #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
@@ -68,6 +77,16 @@ pub fn run(args: DeployArgs) -> Result<()> {
     let (task, robot_cfg) = TaskConfig::load(&path)?;
     let cfg = DeployConfig::from_task(&path, task.deploy.as_ref())?;
     let twin = TwinConfig::from_task(&path, task.twin.as_ref())?;
+    let approval =
+        anybipe_deploy::approval::check(&args.policy, args.evaluation.as_deref(), args.unapproved)?;
+    if approval.record.unapproved.is_some() {
+        eprintln!("WARNING: {}", approval.describe());
+    } else {
+        println!("{}", approval.describe());
+    }
+    for line in &approval.failed {
+        println!("  SA: {line}");
+    }
     let policy = OnnxPolicy::load(&args.policy)?;
     let ranges = Ranges::of(&task);
     let mut _raw = None;
@@ -139,6 +158,7 @@ pub fn run(args: DeployArgs) -> Result<()> {
         log: args.log.clone(),
         stop_file: args.stop_file.clone(),
         estimator_alpha: twin.estimator_alpha,
+        policy: Some(approval.record.clone()),
     };
     if let Some(parent) = args.log.parent() {
         std::fs::create_dir_all(parent)?;

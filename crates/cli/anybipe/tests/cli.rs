@@ -1179,7 +1179,8 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
     let task = Path::new(&dir).join("task.toml");
     // A short twin schedule (a freshly started policy stands that long), every candidate
     // evaluated, and a deployment hook whose "robot" repeats the twin's run: the twin log.
-    let hook = r#"cp "$(dirname "$ANYBIPE_LOG")/../twin_flat.mcap" "$ANYBIPE_LOG" && echo "$ANYBIPE_CANDIDATE" >> "$(dirname "$ANYBIPE_TASK")/deployed""#;
+    // The hook is given the twin's verdict (what `anybipe deploy --evaluation` checks).
+    let hook = r#"test -f "$ANYBIPE_EVALUATION/evaluation.json" && cp "$(dirname "$ANYBIPE_LOG")/../twin_flat.mcap" "$ANYBIPE_LOG" && echo "$ANYBIPE_CANDIDATE" >> "$(dirname "$ANYBIPE_TASK")/deployed""#;
     let toml = pointfoot_task_with()
         + &format!(
             "\n[loop]\nreference_first = true\nreference = \"pd\"\niterations = 1\nk = 2\nc_bs = 1.0\ntrain_iterations = 4\nreference_iterations = 4\nreference_until_walks = false\nenvs = 8\ndeploy_hook = '''{hook}'''\n\n[twin]\nschedule = [{{ duration_s = 0.2, command = [0.0, 0.0, 0.0] }}]\n"
@@ -1233,6 +1234,15 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
         }
     }
     assert!(passed > 0, "no candidate stood 0.2 s in the twin: {m}");
+    // The run's best comes with the evaluation of its very file, for `anybipe deploy`.
+    let best = Path::new(&out).join("best");
+    let e: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(best.join("evaluation.json")).unwrap()).unwrap();
+    assert_eq!(
+        e["policy_sha256"],
+        sha256sum(&best.join("policy.onnx")),
+        "{e}"
+    );
     // Nothing crashed: the record the next design round would get is empty.
     let failures: serde_json::Value = serde_json::from_slice(
         &std::fs::read(Path::new(&out).join("iter_0/training_failures.json")).unwrap(),
@@ -1370,13 +1380,102 @@ fn run_trains_r_ref_under_the_users_reference_deploys_what_passed_sa_and_reports
     }
 }
 
+/// A file's SHA-256 as coreutils' `sha256sum` computes it (a check independent of ours).
+fn sha256sum(path: &Path) -> String {
+    let o = Command::new("sha256sum").arg(path).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    String::from_utf8(o.stdout).unwrap()[..64].to_string()
+}
+
+/// The channels of an MCAP file as Foxglove's Python reader sees them (`read_mcap.py`).
+fn read_mcap(log: &str) -> serde_json::Value {
+    let read = Command::new(repo().join(".venv-mcap/bin/python"))
+        .arg(repo().join("crates/module3_evaluation/eval/tests/read_mcap.py"))
+        .arg(log)
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "{}", text(&read));
+    serde_json::from_slice(&read.stdout).unwrap()
+}
+
+/// The main deploy test's approval: refusals before anything runs; returns the evaluation folder,
+/// its light made yellow, under which the deployment may run.
+fn approved_evaluation(out: &str, log: &str) -> String {
+    let deploy = |extra: &[&str]| {
+        let mut args = vec!["deploy", WALK, "--duration", "1", "--log", log];
+        args.extend_from_slice(extra);
+        anybipe(&args)
+    };
+    // Nothing says SA approved it: refused, and nothing ran.
+    let o = deploy(&[]);
+    let t = text(&o);
+    assert!(
+        !o.status.success()
+            && t.contains("not approved for a robot: no evaluation at")
+            && t.contains("--unapproved"),
+        "{t}"
+    );
+    assert!(!Path::new(log).exists(), "{t}");
+    // Its evaluation (a short twin run) records the file's SHA-256, as coreutils computes it.
+    std::fs::create_dir_all(out).unwrap();
+    let task = format!("{out}/task.toml");
+    std::fs::write(
+        &task,
+        pointfoot_task_with()
+            + "\n[twin]\nschedule = [{ duration_s = 1.0, command = [0.5, 0.0, 0.0] }]\n",
+    )
+    .unwrap();
+    let ev = format!("{out}/ev");
+    let o = anybipe(&["eval", WALK, "--task", &task, "--out", &ev]);
+    assert!(o.status.success(), "{}", text(&o));
+    let file = format!("{ev}/evaluation.json");
+    let mut e: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    assert_eq!(e["policy_sha256"], sha256sum(&repo().join(WALK)), "{e}");
+    // The verdict decides; the hash ties it to this file. (The lights are set here: what is
+    // tested is the gate, SA has its own tests.)
+    let set = |e: &mut serde_json::Value, light: &str, hash: Option<&str>| {
+        for w in e["twin"].as_array_mut().unwrap() {
+            w["verdict"]["light"] = light.into();
+            w["verdict"]["checks"][0]["status"] = "failed".into();
+            w["verdict"]["checks"][0]["detail"] = "the knee went past its limit".into();
+        }
+        if let Some(h) = hash {
+            e["policy_sha256"] = h.into();
+        }
+        std::fs::write(&file, serde_json::to_vec(e).unwrap()).unwrap();
+    };
+    let real = e["policy_sha256"].as_str().unwrap().to_string();
+    set(&mut e, "red", None);
+    let o = deploy(&["--evaluation", &ev]);
+    let t = text(&o);
+    assert!(
+        !o.status.success()
+            && t.contains("SA is red")
+            && t.contains("the knee went past its limit"),
+        "{t}"
+    );
+    set(&mut e, "yellow", Some(&"0".repeat(64)));
+    let o = deploy(&["--evaluation", &ev]);
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("is the evaluation of another policy file"),
+        "{t}"
+    );
+    assert!(!Path::new(log).exists(), "{t}");
+    set(&mut e, "yellow", Some(&real));
+    ev
+}
+
 #[test]
 fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
     let out = tmp("cli_deploy");
     let log = format!("{out}/run.mcap");
+    let ev = approved_evaluation(&out, &log);
     let o = anybipe(&[
         "deploy",
         WALK,
+        "--evaluation",
+        &ev,
         "--robot",
         "sim",
         "--duration",
@@ -1386,6 +1485,7 @@ fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
     ]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
+    assert!(t.contains("approved: SA yellow"), "{t}");
     assert!(
         t.contains("wait_state -> damping")
             && t.contains("ramp -> policy")
@@ -1399,17 +1499,38 @@ fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
         .output()
         .unwrap();
     assert!(setup.status.success(), "{}", text(&setup));
-    let read = Command::new(repo().join(".venv-mcap/bin/python"))
-        .arg(repo().join("crates/module3_evaluation/eval/tests/read_mcap.py"))
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(read.status.success(), "{}", text(&read));
-    let found: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let found = read_mcap(&log);
     assert_eq!(found["/tf"]["schema"], "foxglove.FrameTransforms");
     assert_eq!(found["/anybipe/scene"]["count"], 1);
     assert_eq!(
         found["/tf"]["count"], found["/anybipe/state"]["count"],
+        "{found}"
+    );
+    // The log keeps the policy's hash and the verdict it ran under.
+    let rec = &found["/anybipe/meta"]["first"]["policy"];
+    assert_eq!(rec["light"], "yellow", "{found}");
+    assert_eq!(rec["sha256"].as_str().map(str::len), Some(64), "{found}");
+    assert!(rec.get("unapproved").is_none_or(|u| u.is_null()), "{found}");
+    // `--unapproved` runs a policy nothing approved, loudly, and the log says so.
+    let bench = format!("{out}/bench.mcap");
+    let o = anybipe(&[
+        "deploy",
+        WALK,
+        "--unapproved",
+        "--duration",
+        "1",
+        "--log",
+        &bench,
+    ]);
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("WARNING: UNAPPROVED policy"),
+        "{t}"
+    );
+    let found = read_mcap(&bench);
+    let why = found["/anybipe/meta"]["first"]["policy"]["unapproved"].as_str();
+    assert!(
+        why.is_some_and(|w| w.contains("no evaluation at")),
         "{found}"
     );
     let ev = format!("{out}/eval");
@@ -1433,7 +1554,15 @@ fn deploy_on_the_sim_robot_writes_a_log_that_eval_evaluates() {
         "{t}"
     );
     // A robot this build cannot drive is named.
-    let o = anybipe(&["deploy", WALK, "--robot", "spot", "--log", log.as_str()]);
+    let o = anybipe(&[
+        "deploy",
+        WALK,
+        "--unapproved",
+        "--robot",
+        "spot",
+        "--log",
+        log.as_str(),
+    ]);
     assert!(!o.status.success() && text(&o).contains("--robot spot"));
 }
 
@@ -1449,7 +1578,15 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     assert!(Command::new("mkfifo").arg(&js).status().unwrap().success());
     let log = format!("{out}/pad.mcap");
     let child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
-        .args(["deploy", WALK, "--commands", "gamepad", "--gamepad", &js])
+        .args([
+            "deploy",
+            WALK,
+            "--unapproved",
+            "--commands",
+            "gamepad",
+            "--gamepad",
+            &js,
+        ])
         .args(["--duration", "30", "--log", &log])
         .current_dir(repo())
         .stdout(Stdio::piped())
@@ -1479,7 +1616,7 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     // The keyboard: keys on stdin, then stdin closes: the source went silent, damping.
     let log = format!("{out}/keys.mcap");
     let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
-        .args(["deploy", WALK, "--commands", "keyboard"])
+        .args(["deploy", WALK, "--unapproved", "--commands", "keyboard"])
         .args(["--duration", "30", "--log", &log])
         .current_dir(repo())
         .stdin(Stdio::piped())
@@ -1497,7 +1634,15 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
         "{t}"
     );
     // Neither a schedule nor a live source: named.
-    let o = anybipe(&["deploy", WALK, "--commands", "joystick", "--log", &log]);
+    let o = anybipe(&[
+        "deploy",
+        WALK,
+        "--unapproved",
+        "--commands",
+        "joystick",
+        "--log",
+        &log,
+    ]);
     assert!(
         !o.status.success() && text(&o).contains("--commands joystick"),
         "{}",

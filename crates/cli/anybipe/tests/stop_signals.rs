@@ -236,6 +236,7 @@ fn deploy_takes_a_burst_of_sigterm_as_one_operator_stop_and_damps() {
         .args([
             "deploy",
             "crates/module3_evaluation/eval/tests/fixtures/pointfoot_walk.onnx",
+            "--unapproved",
             "--robot",
             "sim",
             "--duration",

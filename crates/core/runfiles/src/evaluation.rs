@@ -178,6 +178,11 @@ pub struct Evaluation {
     pub robot: String,
     /// The policy file (absent when only reality logs were evaluated).
     pub policy: Option<PathBuf>,
+    /// The SHA-256 of that file as it was evaluated ([`crate::digest::sha256_file`]):
+    /// `anybipe deploy` runs a policy under this verdict only if its file has this hash.
+    /// Absent in evaluations written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_sha256: Option<String>,
     /// Training values of each term (legged_gym's `Episode/rew_<term>` at the end of training).
     pub training: BTreeMap<String, f64>,
     /// The term names of the reward, in order.

@@ -5,6 +5,7 @@
 //! loop reads these files without linking MuJoCo or the networks.
 mod atomic;
 pub mod checkpoints;
+pub mod digest;
 pub mod evaluation;
 pub mod ledger;
 pub mod round;

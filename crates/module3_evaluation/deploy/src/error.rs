@@ -7,6 +7,11 @@ pub enum DeployError {
     /// `[deploy]` of the task file is malformed.
     #[error("{path}: [deploy]: {message}")]
     Config { path: PathBuf, message: String },
+    /// SA did not approve the policy (or nothing says it did); nothing was sent.
+    #[error(
+        "{policy}: not approved for a robot: {reason}. (`--unapproved` runs it anyway, for bench tests only)"
+    )]
+    NotApproved { policy: PathBuf, reason: String },
     /// The robot gave no state within the wait.
     #[error("no state from the robot within {waited_s:.1} s ({robot}); nothing was sent")]
     NoState { robot: String, waited_s: f64 },

@@ -4,6 +4,8 @@
 //! real robot's protocol next to it), under the safety [`supervisor`]: wait for state, damping,
 //! a bounded ramp to the default pose, the policy, and back to damping on any fault. Every
 //! transition and fault is an event of the state-tracker log, which `anybipe eval --log` reads.
+//! Before all of it, [`approval`] refuses a policy SA did not approve.
+pub mod approval;
 pub mod commands;
 pub mod config;
 pub mod error;
@@ -13,6 +15,7 @@ pub mod sim;
 pub mod supervisor;
 pub mod unitree;
 
+pub use approval::Approval;
 pub use commands::Commands;
 pub use config::{DeployConfig, GamepadConfig};
 pub use error::DeployError;

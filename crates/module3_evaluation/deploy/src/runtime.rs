@@ -28,6 +28,8 @@ pub struct DeployOptions {
     pub stop_file: Option<PathBuf>,
     /// The velocity estimator's filter weight (`[twin] estimator_alpha`: the twin's setting).
     pub estimator_alpha: f64,
+    /// The policy's hash and the verdict it runs under ([`crate::approval::check`]), for the log.
+    pub policy: Option<anybipe_eval::PolicyRecord>,
 }
 
 /// Percentiles of a list of durations (s).
@@ -96,6 +98,7 @@ pub fn deploy(
         joint_names: joints.names.clone(),
         feet: model.robot.feet.clone(),
         control_dt: dt,
+        policy: opts.policy.clone(),
     };
     let mut log = TrackerWriter::create(&opts.log, &meta)?;
     // The robot in 3-D for Foxglove, posed from what it measures.

@@ -255,6 +255,7 @@ fn keys_drive_the_command_and_a_keyboard_that_goes_silent_means_damping() {
         log: dir.join("run.mcap"),
         stop_file: None,
         estimator_alpha: s.twin.estimator_alpha,
+        policy: None,
     };
     let r = deploy(
         &s.task,

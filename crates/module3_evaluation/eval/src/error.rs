@@ -35,6 +35,9 @@ pub enum EvalError {
         /// What does not fit.
         message: String,
     },
+    /// A run file could not be read or written.
+    #[error(transparent)]
+    RunFile(#[from] anybipe_runfiles::RunFileError),
     /// A file could not be written.
     #[error("{path}: {source}")]
     Io {

@@ -88,6 +88,11 @@ pub fn evaluate(req: &Request) -> Result<Evaluation, EvalError> {
     let a = Assessor::new(task, req.robot)?;
     let twin_cfg = &a.twin;
     let world = |path: &Path, planned: Option<f64>| a.world(path, planned, req.reward, req.reads);
+    // The hash of the file as it is evaluated, before the twin runs it.
+    let policy_sha256 = match req.policy {
+        Some(p) => Some(anybipe_runfiles::digest::sha256_file(p.path())?),
+        None => None,
+    };
     let mut twin = Vec::new();
     if let Some(policy) = req.policy {
         let t = Twin {
@@ -118,6 +123,7 @@ pub fn evaluate(req: &Request) -> Result<Evaluation, EvalError> {
         task: task.name.clone(),
         robot: req.robot.name.clone(),
         policy: req.policy.map(|p| p.path().to_path_buf()),
+        policy_sha256,
         training,
         terms: req.reward.term_names(),
         twin,

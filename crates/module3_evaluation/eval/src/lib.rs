@@ -23,5 +23,6 @@ pub use evaluation::{Evaluation, EvaluationFiles, Gait, Request, WALKING_TRACKIN
 pub use mapping::{Mapping, Source};
 pub use safety::{Light, Verdict};
 pub use tracker::{
-    Event, EventKind, Imu, Log, LogError, Meta, SCHEMA_VERSION, SimTruth, StepRecord, TrackerWriter,
+    Event, EventKind, Imu, Log, LogError, Meta, PolicyRecord, SCHEMA_VERSION, SimTruth, StepRecord,
+    TrackerWriter,
 };

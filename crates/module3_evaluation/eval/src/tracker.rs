@@ -38,6 +38,28 @@ pub struct Meta {
     pub feet: Vec<String>,
     /// Control period (s).
     pub control_dt: f64,
+    /// A deployment's policy and the verdict it ran under (`anybipe deploy` writes it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PolicyRecord>,
+}
+
+/// The policy a deployment ran, by hash, and what SA had said of it: the log keeps what was
+/// approved next to what happened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyRecord {
+    /// The ONNX file as given, and its SHA-256.
+    pub file: PathBuf,
+    pub sha256: String,
+    /// The evaluation the verdict came from, and SA's light in it (both absent when none was
+    /// found).
+    #[serde(default)]
+    pub evaluation: Option<PathBuf>,
+    #[serde(default)]
+    pub light: Option<anybipe_runfiles::evaluation::Light>,
+    /// Why the policy was not approved, when `--unapproved` ran it anyway.
+    #[serde(default)]
+    pub unapproved: Option<String>,
 }
 
 /// IMU readings.
@@ -340,7 +362,14 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
                     "source": {"type": "string"},
                     "joint_names": {"type": "array", "items": {"type": "string"}},
                     "feet": {"type": "array", "items": {"type": "string"}},
-                    "control_dt": {"type": "number"}
+                    "control_dt": {"type": "number"},
+                    "policy": {"type": "object", "required": ["file", "sha256"], "properties": {
+                        "file": {"type": "string"},
+                        "sha256": {"type": "string"},
+                        "evaluation": {"type": ["string", "null"]},
+                        "light": {"type": ["string", "null"], "enum": ["green", "yellow", "red", null]},
+                        "unapproved": {"type": ["string", "null"]}
+                    }}
                 }
             }),
         ),

@@ -306,6 +306,7 @@ impl Twin<'_> {
             joint_names: hw.iter().map(|&i| joint_names[i].clone()).collect(),
             feet: self.robot.feet.clone(),
             control_dt,
+            policy: None,
         };
         let mut log = TrackerWriter::create(&path, &meta)?;
         let bodies = crate::foxglove::Bodies::new(&model, &robot);

@@ -390,6 +390,7 @@ fn robot_log(path: &Path, robot: &RobotModel, steps: usize, edit: impl Fn(usize,
             joint_names: names.iter().rev().cloned().collect(),
             feet: vec!["foot_L".into(), "foot_R".into()],
             control_dt: 0.02,
+            policy: None,
         },
     )
     .unwrap();
@@ -608,6 +609,7 @@ fn the_velocity_figures_of_a_simulators_log_read_its_truth_not_the_odometry() {
                 joint_names: names.clone(),
                 feet: vec!["foot_L".into(), "foot_R".into()],
                 control_dt: 0.02,
+                policy: None,
             },
         )
         .unwrap();

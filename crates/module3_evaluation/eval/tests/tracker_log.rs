@@ -24,6 +24,7 @@ fn meta() -> Meta {
         joint_names: vec!["abad_L".into(), "hip_L".into()],
         feet: vec!["foot_L".into()],
         control_dt: 0.02,
+        policy: None,
     }
 }
 

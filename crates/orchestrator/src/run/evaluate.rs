@@ -63,6 +63,8 @@ impl Runner<'_> {
                     ("ANYBIPE_ITERATION".into(), i.to_string()),
                     ("ANYBIPE_CANDIDATE".into(), name.to_string()),
                     ("ANYBIPE_LOG".into(), s(&log)),
+                    // The twin's verdict on this policy: `anybipe deploy --evaluation` checks it.
+                    ("ANYBIPE_EVALUATION".into(), s(eval)),
                 ];
                 let _ = std::fs::create_dir_all(eval.join("reality"));
                 let (outcome, stderr) =

@@ -535,17 +535,23 @@ impl<'a> Runner<'a> {
                 score: record.score.unwrap_or(f64::NAN),
                 policy,
                 reward: source.to_path_buf(),
+                evaluation: Some(dir.join(EVAL_DIR).join(name).join(EVALUATION_FILE)),
             });
         }
     }
 
-    /// Marks the run finished and copies the best policy and its reward to `best/`.
+    /// Marks the run finished and copies the best policy, its reward and its evaluation to
+    /// `best/` (where `anybipe deploy best/policy.onnx` finds the verdict it checks).
     fn finish(&mut self, mut manifest: Manifest) -> Result<Manifest, RunError> {
         manifest.finished = true;
         if let Some(b) = &manifest.best {
             let dest = self.out.join(BEST_DIR);
             std::fs::create_dir_all(&dest).map_err(|e| file_err(&dest, e))?;
-            for (from, to) in [(&b.policy, POLICY_FILE), (&b.reward, BEST_REWARD_FILE)] {
+            let mut files = vec![(&b.policy, POLICY_FILE), (&b.reward, BEST_REWARD_FILE)];
+            if let Some(e) = b.evaluation.as_ref().filter(|e| e.is_file()) {
+                files.push((e, EVALUATION_FILE));
+            }
+            for (from, to) in files {
                 let bytes = std::fs::read(from).map_err(|e| file_err(from, e))?;
                 anybipe_runfiles::write_atomic(&dest.join(to), &bytes)
                     .map_err(|e| file_err(&dest.join(to), e))?;

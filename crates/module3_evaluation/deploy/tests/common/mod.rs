@@ -53,6 +53,7 @@ pub fn run(
         stop_file: log.parent().map(|d| d.join("STOP")),
         log,
         estimator_alpha: s.twin.estimator_alpha,
+        policy: None,
     };
     deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
 }
