@@ -25,6 +25,15 @@ pub struct DeployArgs {
     /// tests and simulators only. The log records it as unapproved.
     #[arg(long)]
     unapproved: bool,
+    /// Every step waits for the operator (the default with `--robot unitree`): damping until
+    /// "start" (the r key, gamepad Start), the ramp, the default pose held with the policy off
+    /// until "go" (the g key, gamepad A), then the policy; `--duration` then counts from "go".
+    /// Presses come from the `--commands` device, or the keyboard with a schedule.
+    #[arg(long, conflicts_with = "no_confirm")]
+    confirm: bool,
+    /// Follow the timer instead (the default with `--robot sim`; tests and stand-ins).
+    #[arg(long)]
+    no_confirm: bool,
     /// Task file: observation layout, policy rate, [deploy] (the supervisor's thresholds) and
     /// [twin] (the velocity estimator's setting, and the world of `--robot sim`).
     #[arg(long, default_value = "tasks/pointfoot_flat.toml")]
@@ -124,6 +133,26 @@ pub fn run(args: DeployArgs) -> Result<()> {
             Commands::Schedule(twin.schedule_or(track))
         }
     };
+    let confirm = args.confirm || (!args.no_confirm && args.robot == "unitree");
+    let operator = match (&commands, confirm) {
+        (_, false) => None,
+        (Commands::Live(l), true) => Some(l.clone()),
+        (Commands::Schedule(_), true) => {
+            // The schedule drives the velocity; the keyboard only confirms and stops.
+            _raw = RawTerminal::enter();
+            Some(commands::keyboard(
+                std::io::stdin(),
+                ranges,
+                cfg.keyboard_step,
+            ))
+        }
+    };
+    if operator.is_some() {
+        println!(
+            "operator confirms each step: start (r, or gamepad button {}) to leave damping for the default pose, go (g, or button {}) for the policy; stop: space, gamepad {:?}, Ctrl-C",
+            cfg.gamepad.start_button, cfg.gamepad.go_button, cfg.gamepad.stop_buttons
+        );
+    }
     let model = RobotModel::build(&task, &robot_cfg, &Terrain::new(&task.terrain))?;
     let mut robot: Box<dyn anybipe_deploy::Robot> = match args.robot.as_str() {
         "unitree" => {
@@ -159,6 +188,7 @@ pub fn run(args: DeployArgs) -> Result<()> {
         stop_file: args.stop_file.clone(),
         estimator_alpha: twin.estimator_alpha,
         policy: Some(approval.record.clone()),
+        operator,
     };
     if let Some(parent) = args.log.parent() {
         std::fs::create_dir_all(parent)?;
@@ -196,6 +226,9 @@ pub fn run(args: DeployArgs) -> Result<()> {
         r.inference.max * 1e3,
         r.largest_ramp_step
     );
+    for (t, p) in &r.presses {
+        println!("[{t:7.3} s] press: {p}");
+    }
     match &r.fault {
         Some(f) => println!("stopped by the supervisor: {f}; log {}", r.log.display()),
         None => println!("ended as planned (damping); log {}", r.log.display()),

@@ -1650,6 +1650,85 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     );
 }
 
+#[test]
+fn deploy_with_confirmation_waits_for_the_operators_start_and_go_and_logs_every_press() {
+    use std::io::Write;
+    use std::process::Stdio;
+    let out = tmp("cli_deploy_confirm");
+    std::fs::create_dir_all(&out).unwrap();
+    let log = format!("{out}/confirm.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args([
+            "deploy",
+            WALK,
+            "--unapproved",
+            "--confirm",
+            "--commands",
+            "keyboard",
+        ])
+        .args(["--duration", "30", "--log", &log])
+        .current_dir(repo())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut keys = child.stdin.take().unwrap();
+    let mut press = |k: &[u8], then_s: u64| {
+        keys.write_all(k).unwrap();
+        keys.flush().unwrap();
+        std::thread::sleep(std::time::Duration::from_secs(then_s));
+    };
+    // Long in damping; a "go" there is not taken; then start, the ramp (3 s), the held
+    // pose; go; a little of the policy; the space key.
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    press(b"g", 1);
+    press(b"r", 6);
+    press(b"g", 2);
+    press(b" ", 0);
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let at = |s: &str| t.find(s).unwrap_or_else(|| panic!("no `{s}` in: {t}"));
+    assert!(t.contains("operator confirms each step"), "{t}");
+    assert!(
+        t.contains("press: go (the g key) not taken in damping"),
+        "{t}"
+    );
+    assert!(
+        at("press: start (the r key)") < at("press: go (the g key)\n"),
+        "{t}"
+    );
+    assert!(
+        at("damping -> ramp") < at("ramp -> hold") && at("ramp -> hold") < at("hold -> policy"),
+        "{t}"
+    );
+    assert!(t.contains("operator stop (the space key)"), "{t}");
+    // Damping lasted until the start press (at about 4 s), not damping_s (0.5 s).
+    let line = t.lines().find(|l| l.contains("damping -> ramp")).unwrap();
+    let secs: f64 = line[1..line.find(" s]").unwrap()].trim().parse().unwrap();
+    assert!(secs > 3.0, "{line}");
+    // Every press is an event of the log, in order, and the log still evaluates.
+    let read = anybipe_eval::tracker::Log::read(Path::new(&log)).unwrap();
+    let presses: Vec<&str> = read
+        .events
+        .iter()
+        .filter(|e| e.kind == anybipe_eval::tracker::EventKind::Press)
+        .map(|e| e.note.as_str())
+        .collect();
+    assert_eq!(
+        presses,
+        [
+            "go (the g key) not taken in damping",
+            "start (the r key)",
+            "go (the g key)"
+        ]
+    );
+    let ev = format!("{out}/ev");
+    let o = anybipe(&["eval", "--log", &log, "--out", &ev]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
 /// Starts the one-node Slurm cluster and writes, in a fresh folder `name`, a point-foot task whose
 /// one-iteration loop runs on it (`loop_keys` and `slurm_keys` added to `[loop]` and
 /// `[loop.slurm]`); returns the folder and the task file.

@@ -3,7 +3,7 @@
 //! shared slot the control loop reads without waiting; a source that is lost (the keyboard's
 //! input closed, the gamepad unplugged or unreadable) is a fault, and so is its stop key.
 use crate::config::GamepadConfig;
-use crate::supervisor::Fault;
+use crate::supervisor::{Fault, Press};
 use anybipe_eval::config::Segment;
 use std::io::Read;
 use std::sync::{Arc, Mutex};
@@ -35,6 +35,8 @@ struct Slot {
     lost: Option<String>,
     /// The operator's stop (a key or a button), once pressed.
     stop: Option<String>,
+    /// The operator's presses not taken yet, with the key or button that made each.
+    presses: Vec<(Press, String)>,
 }
 
 /// A live command source's handle (cheap to clone; the reader thread holds the other end).
@@ -67,6 +69,11 @@ impl LiveCommands {
         Ok(s.command)
     }
 
+    /// The operator's presses since the last call, in order.
+    pub fn take_presses(&self) -> Vec<(Press, String)> {
+        std::mem::take(&mut self.slot.lock().unwrap_or_else(|e| e.into_inner()).presses)
+    }
+
     fn update(&self, f: impl FnOnce(&mut Slot)) {
         f(&mut self.slot.lock().unwrap_or_else(|e| e.into_inner()));
     }
@@ -90,7 +97,7 @@ impl Ranges {
 }
 
 /// The keyboard's keys (also printed by `anybipe deploy --commands keyboard`).
-pub const KEYBOARD_HELP: &str = "keys: w/s forward/back, a/d left/right, q/e turn left/right (each press one step), 0 or x stand still, space stop (damping)";
+pub const KEYBOARD_HELP: &str = "keys: r start (damping -> the default pose), g go (the policy), w/s forward/back, a/d left/right, q/e turn left/right (each press one step), 0 or x stand still, space stop (damping)";
 
 /// Reads key presses from `input` (a terminal in raw mode, or any byte stream): each press
 /// moves one component of the command by `step`, inside `ranges`. Space stops the robot; the end
@@ -136,6 +143,14 @@ fn apply_key(s: &mut Slot, key: u8, ranges: Ranges, step: f64) {
         }
         b' ' => {
             s.stop.get_or_insert_with(|| "the space key".into());
+            return;
+        }
+        b'r' | b'R' => {
+            s.presses.push((Press::Start, "the r key".into()));
+            return;
+        }
+        b'g' | b'G' => {
+            s.presses.push((Press::Go, "the g key".into()));
             return;
         }
         _ => return,
@@ -257,6 +272,19 @@ pub fn gamepad(
                 out.update(|s| {
                     s.stop.get_or_insert(how);
                 });
+            } else if kind == JsEvent::BUTTON
+                && ev.value != 0
+                && ev.kind & JsEvent::INIT == 0
+                && (ev.number == cfg.start_button || ev.number == cfg.go_button)
+            {
+                // A press, never the driver's initial state report of a held button.
+                let p = if ev.number == cfg.start_button {
+                    Press::Start
+                } else {
+                    Press::Go
+                };
+                let how = format!("gamepad button {}", ev.number);
+                out.update(|s| s.presses.push((p, how)));
             } else if kind == JsEvent::AXIS {
                 let slots = [cfg.axis_vx, cfg.axis_vy, cfg.axis_yaw];
                 if let Some(i) = slots.iter().position(|a| *a == ev.number) {

@@ -48,6 +48,10 @@ pub struct GamepadConfig {
     pub deadzone: f64,
     /// Buttons that stop the robot (damping).
     pub stop_buttons: Vec<u8>,
+    /// The operator's "start" (damping -> the ramp to the default pose) and "go" (the held
+    /// default pose -> the policy) of a confirmed sequence.
+    pub start_button: u8,
+    pub go_button: u8,
 }
 
 impl Default for GamepadConfig {
@@ -60,6 +64,9 @@ impl Default for GamepadConfig {
             deadzone: 0.1,
             // B of an XInput pad (Unitree's own remote damps on B too).
             stop_buttons: vec![1],
+            // Start and A of an XInput pad, as unitree_rl_gym's deploy_real confirms.
+            start_button: 7,
+            go_button: 0,
         }
     }
 }
@@ -117,6 +124,16 @@ impl DeployConfig {
             return Err(bad(format!(
                 "`gamepad.deadzone` must be in [0, 1), got {}",
                 cfg.gamepad.deadzone
+            )));
+        }
+        let g = &cfg.gamepad;
+        if g.stop_buttons.contains(&g.start_button)
+            || g.stop_buttons.contains(&g.go_button)
+            || g.start_button == g.go_button
+        {
+            return Err(bad(format!(
+                "`gamepad.start_button` ({}), `go_button` ({}) and `stop_buttons` ({:?}) must be different buttons",
+                g.start_button, g.go_button, g.stop_buttons
             )));
         }
         if cfg.gamepad.stop_buttons.is_empty() {

@@ -21,4 +21,4 @@ pub use config::{DeployConfig, GamepadConfig};
 pub use error::DeployError;
 pub use robot::{MotorCommand, Robot, RobotState};
 pub use runtime::{DeployOptions, DeployReport, deploy};
-pub use supervisor::{Fault, Mode, Supervisor};
+pub use supervisor::{Fault, Mode, Press, Supervisor};

@@ -68,4 +68,10 @@ pub trait Robot {
     /// The policy takes over now (a simulated robot lets go of its harness; a real robot's
     /// operator has lowered the gantry before).
     fn policy_started(&mut self) {}
+    /// Whether the states so far come from one robot: `Err` says why not (two writers of the
+    /// state topic on one DDS domain, a tick that went back). Checked before the first command
+    /// (a refusal) and at every step (damping at once).
+    fn one_source(&self) -> Result<(), String> {
+        Ok(())
+    }
 }

@@ -14,6 +14,10 @@ use anybipe_sim::{RobotModel, TaskConfig};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// How long the deploy keeps listening after the first state before it sends anything: a
+/// second writer of the state topic (another robot on the domain) is discovered within it.
+pub const SOURCE_SETTLE: Duration = Duration::from_millis(300);
+
 /// What a deployment is asked.
 #[derive(Debug, Clone)]
 pub struct DeployOptions {
@@ -30,6 +34,10 @@ pub struct DeployOptions {
     pub estimator_alpha: f64,
     /// The policy's hash and the verdict it runs under ([`crate::approval::check`]), for the log.
     pub policy: Option<anybipe_eval::PolicyRecord>,
+    /// The operator's device when each step waits for a press (damping until "start", the
+    /// default pose held until "go"; its stop and its loss stop the robot). Then `duration_s`
+    /// counts from the policy's start. `None`: the steps follow the timer.
+    pub operator: Option<crate::commands::LiveCommands>,
 }
 
 /// Percentiles of a list of durations (s).
@@ -72,6 +80,8 @@ pub struct DeployReport {
     pub fault: Option<Fault>,
     /// The largest change of a joint target between two control steps while ramping (rad).
     pub largest_ramp_step: f64,
+    /// The operator's presses: time and what the log's `press` event says.
+    pub presses: Vec<(f64, String)>,
 }
 
 /// Runs `policy` on `robot` under the supervisor until `opts.duration_s` has passed or the
@@ -89,6 +99,9 @@ pub fn deploy(
     let mut builder = ObservationBuilder::new(task, model, policy, dt, opts.estimator_alpha)?;
     let joints = Joints::of(model, cfg.soft_limit, cfg.target_limit);
     let mut sup = Supervisor::new(cfg.clone(), joints.clone(), task.terminations.max_tilt);
+    if opts.operator.is_some() {
+        sup = sup.with_confirmation();
+    }
     let clip_act = task.env.clip_actions as f32;
     let scale = model.action_scale;
     let meta = Meta {
@@ -118,6 +131,22 @@ pub fn deploy(
         }
         std::thread::sleep(Duration::from_millis(1));
     };
+    // A second robot on the domain shows up within discovery: listen a little longer before
+    // the first command, and refuse if the states are not one robot's.
+    let settle = Instant::now();
+    let mut first = first;
+    while settle.elapsed() < SOURCE_SETTLE {
+        if let Some(s) = robot.latest()? {
+            first = s;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if let Err(cause) = robot.one_source() {
+        return Err(DeployError::Robot {
+            robot: robot.name(),
+            message: format!("{cause}; nothing was sent"),
+        });
+    }
     let mut state: RobotState = first;
     let mut obs = vec![0.0f32; builder.len()];
     let mut out = Vec::new();
@@ -129,6 +158,7 @@ pub fn deploy(
     let mut largest_ramp_step: f64 = 0.0;
     let mut prev_ramp: Option<Vec<f64>> = None;
     let mut steps = 0usize;
+    let mut presses: Vec<(f64, String)> = Vec::new();
     let mut t_last = 0.0f64;
     let origin = Instant::now();
     let mut next = origin;
@@ -145,11 +175,42 @@ pub fn deploy(
         // The step's planned time: the supervisor, the policy's clock and the log all count in
         // control periods (a late step is counted as a missed deadline, not lived as a jump).
         let t = steps as f64 * dt;
-        if t >= opts.duration_s {
+        // With an operator the run's length is the policy's: the waiting is the operator's.
+        let run_t = match (&opts.operator, policy_since) {
+            (Some(_), Some(p)) => t - p,
+            (Some(_), None) => 0.0,
+            (None, _) => t,
+        };
+        if run_t >= opts.duration_s {
             sup.finish(t);
+        }
+        if let Some(op) = &opts.operator {
+            let mut notes = Vec::new();
+            for (p, how) in op.take_presses() {
+                let mode = sup.mode();
+                notes.push(if sup.press(p) {
+                    format!("{} ({how})", p.name())
+                } else {
+                    format!("{} ({how}) not taken in {}", p.name(), mode.name())
+                });
+            }
+            presses.extend(notes.iter().map(|n| (t, n.clone())));
+            attempt!(notes.into_iter().try_for_each(|note| log.event(&Event {
+                t,
+                kind: EventKind::Press,
+                note,
+            })));
+            if let Err(f) = op.poll() {
+                sup.stop(t, f);
+            }
         }
         if let Some(s) = attempt!(robot.latest()) {
             state = s;
+        }
+        if let Err(cause) = robot.one_source()
+            && sup.mode() != Mode::Stopped
+        {
+            sup.stop(t, Fault::StateSources { cause });
         }
         if opts.stop_file.as_deref().is_some_and(Path::exists) {
             sup.stop(
@@ -320,6 +381,7 @@ pub fn deploy(
         transitions: sup.transitions().to_vec(),
         fault: sup.fault().cloned(),
         largest_ramp_step,
+        presses,
     })
 }
 

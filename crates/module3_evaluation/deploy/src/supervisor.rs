@@ -1,6 +1,8 @@
 //! The safety supervisor: a state machine the runtime consults every control step. Wait for
 //! state -> damping -> a ramp from the measured pose to the default pose (every target step
-//! bounded) -> the policy -> back to damping on any fault, for good. Any doubt means damping:
+//! bounded) -> the policy -> back to damping on any fault, for good. With the operator's
+//! confirmation (the default on a real robot), damping lasts until a "start" press and the
+//! default pose is held, the policy off, until a "go" press. Any doubt means damping:
 //! state older than the watchdog, a NaN action, a joint past its soft limit, a tilt past the
 //! limit, an operator's stop, a live command source gone silent. Every transition is recorded
 //! with its time and, for a fault, why and by how much.
@@ -16,6 +18,8 @@ pub enum Mode {
     Damping,
     /// Moving the joint targets from the measured pose to the default pose.
     Ramp,
+    /// Holding the default pose with the policy off, until the operator's "go".
+    Hold,
     /// The policy drives the joints.
     Policy,
     /// Damping for good, after a fault or at the end.
@@ -29,8 +33,28 @@ impl Mode {
             Mode::WaitState => "wait_state",
             Mode::Damping => "damping",
             Mode::Ramp => "ramp",
+            Mode::Hold => "hold",
             Mode::Policy => "policy",
             Mode::Stopped => "stopped",
+        }
+    }
+}
+
+/// An operator's press that moves a confirmed sequence on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Press {
+    /// From damping to the ramp towards the default pose.
+    Start,
+    /// From holding the default pose to the policy.
+    Go,
+}
+
+impl Press {
+    /// Lower-case name for logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Press::Start => "start",
+            Press::Go => "go",
         }
     }
 }
@@ -57,6 +81,9 @@ pub enum Fault {
     OperatorStop { how: String },
     /// The live command source went silent (the keyboard's input closed, the gamepad gone).
     CommandLost { source: String, cause: String },
+    /// The states stopped being one robot's (two writers of the state topic, a tick that went
+    /// back): the checks would read another robot.
+    StateSources { cause: String },
 }
 
 impl std::fmt::Display for Fault {
@@ -86,6 +113,7 @@ impl std::fmt::Display for Fault {
             Fault::CommandLost { source, cause } => {
                 write!(f, "the {source} command source went silent: {cause}")
             }
+            Fault::StateSources { cause } => write!(f, "not one robot's state: {cause}"),
         }
     }
 }
@@ -162,6 +190,10 @@ pub struct Supervisor {
     seq: Option<(u64, f64)>,
     fault: Option<Fault>,
     transitions: Vec<Transition>,
+    /// Whether each step waits for the operator, and the presses accepted so far.
+    confirm: bool,
+    started: bool,
+    go: bool,
 }
 
 pub use anybipe_eval::estimator::tilt;
@@ -185,7 +217,33 @@ impl Supervisor {
             seq: None,
             fault: None,
             transitions: Vec::new(),
+            confirm: false,
+            started: false,
+            go: false,
         }
+    }
+
+    /// The operator confirms each step: damping until [`Press::Start`], then the ramp, then the
+    /// default pose held until [`Press::Go`], then the policy.
+    pub fn with_confirmation(mut self) -> Self {
+        self.confirm = true;
+        self
+    }
+
+    /// An operator's press; `false` when the present mode does not take it (a "go" before the
+    /// default pose is held, a "start" twice), and it changes nothing.
+    pub fn press(&mut self, p: Press) -> bool {
+        let taken = match p {
+            Press::Start => self.mode == Mode::Damping && !self.started,
+            Press::Go => self.mode == Mode::Hold && !self.go,
+        };
+        if taken {
+            match p {
+                Press::Start => self.started = true,
+                Press::Go => self.go = true,
+            }
+        }
+        taken
     }
 
     /// The mode now.
@@ -254,7 +312,9 @@ impl Supervisor {
         }
         match self.mode {
             Mode::WaitState => self.enter(t, Mode::Damping, None),
-            Mode::Damping if t - self.since >= self.cfg.damping_s => {
+            Mode::Damping
+                if t - self.since >= self.cfg.damping_s && (!self.confirm || self.started) =>
+            {
                 self.ramp_from = s.joint_pos.clone();
                 self.targets = s.joint_pos.clone();
                 self.enter(t, Mode::Ramp, None);
@@ -267,12 +327,18 @@ impl Supervisor {
                         .zip(&self.joints.default)
                         .all(|(a, b)| (a - b).abs() < 1e-9);
                 if done {
-                    self.enter(t, Mode::Policy, None);
+                    let next = if self.confirm {
+                        Mode::Hold
+                    } else {
+                        Mode::Policy
+                    };
+                    self.enter(t, next, None);
                 }
             }
+            Mode::Hold if self.go => self.enter(t, Mode::Policy, None),
             _ => {}
         }
-        if matches!(self.mode, Mode::Ramp | Mode::Policy) {
+        if matches!(self.mode, Mode::Ramp | Mode::Hold | Mode::Policy) {
             let tl = tilt(s.quat);
             if tl > self.max_tilt {
                 self.stop(
@@ -347,6 +413,8 @@ impl Supervisor {
                 }
                 Some(MotorCommand::position(self.targets.clone(), &j.kp, &j.kd))
             }
+            // The ramp ended on the default pose: hold its targets.
+            Mode::Hold => Some(MotorCommand::position(self.targets.clone(), &j.kp, &j.kd)),
             Mode::Policy => {
                 let q = (0..self.targets.len())
                     .map(|i| self.targets[i].clamp(j.target_lo[i], j.target_hi[i]))
@@ -438,6 +506,64 @@ mod tests {
         assert!(largest <= 0.02 + 1e-12 && largest > 0.019, "{largest}");
         let names: Vec<_> = s.transitions().iter().map(|t| t.to.name()).collect();
         assert_eq!(names, ["damping", "ramp", "policy"]);
+    }
+
+    #[test]
+    fn with_confirmation_each_step_waits_for_the_operator_and_out_of_order_presses_change_nothing()
+    {
+        let mut s = Supervisor::new(cfg(), joints(), 0.8).with_confirmation();
+        let step = |s: &mut Supervisor, k: u64| {
+            let st = state(k + 1, [0.0, 0.5]);
+            let m = s.update(k as f64 * 0.02, Some(&st));
+            let c = s.command(k as f64 * 0.02, &st, Some(&[0.3, 0.3]));
+            (m, c.unwrap())
+        };
+        // Long past damping_s, still damping: no "start" yet. A "go" now is not taken.
+        for k in 0..50 {
+            assert_eq!(step(&mut s, k).0, Mode::Damping);
+        }
+        assert!(!s.press(Press::Go));
+        assert_eq!(step(&mut s, 50).0, Mode::Damping);
+        assert!(s.press(Press::Start));
+        assert!(!s.press(Press::Start), "a second start is not taken");
+        // The ramp, then the default pose held with the policy off, however long.
+        let mut k = 51;
+        while step(&mut s, k).0 == Mode::Ramp {
+            k += 1;
+        }
+        for _ in 0..100 {
+            let (m, c) = step(&mut s, k);
+            assert_eq!(m, Mode::Hold);
+            assert_eq!(
+                c.q,
+                [0.0, 0.5],
+                "the default pose, not the policy's targets"
+            );
+            assert!(c.kp.iter().all(|kp| *kp > 0.0));
+            k += 1;
+        }
+        assert!(s.press(Press::Go));
+        let (m, c) = step(&mut s, k);
+        assert_eq!(m, Mode::Policy);
+        assert_eq!(c.q, [0.3, 0.3]);
+        let names: Vec<_> = s.transitions().iter().map(|t| t.to.name()).collect();
+        assert_eq!(names, ["damping", "ramp", "hold", "policy"]);
+        // A stop while holding is damping for good, as anywhere.
+        let mut s = Supervisor::new(cfg(), joints(), 0.8).with_confirmation();
+        step(&mut s, 0);
+        s.press(Press::Start);
+        let mut k = 1;
+        while step(&mut s, k).0 != Mode::Hold {
+            k += 1;
+        }
+        s.stop(
+            k as f64 * 0.02,
+            Fault::OperatorStop {
+                how: "the space key".into(),
+            },
+        );
+        assert_eq!(step(&mut s, k + 1).0, Mode::Stopped);
+        assert!(!s.press(Press::Go));
     }
 
     #[test]

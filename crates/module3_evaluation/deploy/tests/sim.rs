@@ -256,6 +256,7 @@ fn keys_drive_the_command_and_a_keyboard_that_goes_silent_means_damping() {
         stop_file: None,
         estimator_alpha: s.twin.estimator_alpha,
         policy: None,
+        operator: None,
     };
     let r = deploy(
         &s.task,

@@ -1,7 +1,7 @@
 //! `--robot unitree` against a stand-in robot on Unitree's own Python SDK (CycloneDDS) and
 //! MuJoCo (`scripts/unitree_standin.py`), over DDS on loopback: both message families, the CRC
-//! the robot checks, a robot that goes silent, a NaN policy, a soft limit and the ramp. Each
-//! test has its own DDS domain. The stand-in's Python is set up by
+//! the robot checks, a robot that goes silent, two robots on one domain, a NaN policy, a soft
+//! limit and the ramp. Each test has its own DDS domain. The stand-in's Python is set up by
 //! `scripts/setup-unitree-standin.sh`; a test fails, never skips, when it cannot start.
 mod common;
 
@@ -250,5 +250,99 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
     assert!(
         seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0),
         "{seen}"
+    );
+}
+
+/// Two stand-ins on one domain, as when a second robot is switched on by mistake: every
+/// Unitree robot publishes `rt/lowstate` on domain 0.
+fn two_standins(domain: u16, dir: &Path) -> (StandIn, StandIn) {
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    (
+        StandIn::start("robots/h1/robot.toml", domain, 30.0, &[], &a),
+        StandIn::start("robots/h1/robot.toml", domain, 30.0, &[], &b),
+    )
+}
+
+#[test]
+fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
+    let s = setup("tasks/h1_flat.toml");
+    let dir = out("two");
+    let (a, b) = two_standins(51, &dir);
+    // Both up and publishing before the deploy joins (their Python takes a moment to start).
+    std::thread::sleep(Duration::from_secs(3));
+    let mut r = robot(&s, 51);
+    let opts = anybipe_deploy::DeployOptions {
+        duration_s: 5.0,
+        commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([0.0; 3])),
+        log: dir.join("run.mcap"),
+        stop_file: None,
+        estimator_alpha: s.twin.estimator_alpha,
+        policy: None,
+        operator: None,
+    };
+    let e = anybipe_deploy::deploy(
+        &s.task,
+        &s.model,
+        &linear(&s, &dir, 0.0),
+        &mut r,
+        &quick(),
+        &opts,
+    )
+    .expect_err("two robots answer on the domain");
+    drop(r);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("2 writers of rt/lowstate") && msg.contains("nothing was sent"),
+        "{msg}"
+    );
+    // The writers are named by their GUIDs (12-byte prefix . 4-byte entity id, in hex).
+    assert!(msg.matches('.').count() >= 2, "{msg}");
+    for seen in [a.stop(), b.stop()] {
+        assert_eq!(seen["accepted"], 0, "a command reached a robot: {seen}");
+    }
+}
+
+#[test]
+fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
+    let s = setup("tasks/h1_flat.toml");
+    let dir = out("second");
+    let first = StandIn::start("robots/h1/robot.toml", 52, 30.0, &[], &dir);
+    let mut r = robot(&s, 52);
+    // The second one starts once the first is driven (discovery, damping, ramp: a few s).
+    let late_dir = dir.join("late");
+    std::fs::create_dir_all(&late_dir).unwrap();
+    let late = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs(5));
+        StandIn::start("robots/h1/robot.toml", 52, 30.0, &[], &late_dir)
+    });
+    let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 20.0, &dir);
+    drop(r);
+    let second = late.join().unwrap();
+    match &rep.fault {
+        Some(Fault::StateSources { cause }) => {
+            assert!(cause.contains("2 writers of rt/lowstate"), "{cause}")
+        }
+        other => panic!("expected a stop on two state writers, got {other:?}"),
+    }
+    // Stopped well before the planned 20 s, and the robot was left in damping.
+    let stop = rep.transitions.last().unwrap();
+    assert_eq!(stop.to, Mode::Stopped);
+    assert!(stop.t < 15.0, "{:?}", rep.transitions);
+    let seen = first.stop();
+    assert!(
+        seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0),
+        "{seen}"
+    );
+    drop(second);
+    // The log says why.
+    let log = Log::read(&rep.log).unwrap();
+    assert!(
+        log.events
+            .iter()
+            .any(|e| e.note.contains("not one robot's state")),
+        "{:?}",
+        log.events
     );
 }

@@ -135,6 +135,9 @@ pub enum EventKind {
     End,
     /// The deployment supervisor changed mode (the note says from, to and any fault's cause).
     Mode,
+    /// An operator's press in a confirmed deployment (the note says which, how, and whether the
+    /// supervisor took it).
+    Press,
 }
 
 /// An event.
@@ -402,7 +405,7 @@ pub fn schemas() -> [(&'static str, &'static str, serde_json::Value); 4] {
                 "required": ["t", "kind"],
                 "properties": {
                     "t": {"type": "number"},
-                    "kind": {"type": "string", "enum": ["start", "fall", "operator_stop", "end", "mode"]},
+                    "kind": {"type": "string", "enum": ["start", "fall", "operator_stop", "end", "mode", "press"]},
                     "note": {"type": "string"}
                 }
             }),

@@ -8,6 +8,7 @@ use rustdds::{
     DomainParticipant, DomainParticipantBuilder, QosPolicyBuilder, RepresentationIdentifier,
     TopicKind, no_key, policy,
 };
+use std::collections::BTreeSet;
 use std::net::IpAddr;
 
 /// A payload as it travels (the DDS layer adds and strips the 4-byte CDR_LE header).
@@ -95,6 +96,14 @@ pub struct Link {
     _participant: DomainParticipant,
     reader: DataReader<Payload, Raw>,
     writer: DataWriter<Payload, Raw>,
+    /// Every DDS writer a state has come from (GUIDs): one robot is one writer.
+    writers: BTreeSet<[u8; 16]>,
+}
+
+/// A writer's GUID as DDS tools print it: the 12-byte prefix and the 4-byte entity id, in hex.
+pub fn guid_hex(g: &[u8; 16]) -> String {
+    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
+    format!("{}.{}", hex(&g[..12]), hex(&g[12..]))
 }
 
 impl Link {
@@ -145,16 +154,25 @@ impl Link {
             _participant: participant,
             reader,
             writer,
+            writers: BTreeSet::new(),
         })
     }
 
-    /// The newest state payload that arrived since the last call (older ones are dropped).
+    /// The newest state payload that arrived since the last call (older ones are dropped; the
+    /// writer of each is remembered, [`Link::writers`]).
     pub fn newest(&mut self) -> Option<Vec<u8>> {
         let mut last = None;
         while let Ok(Some(s)) = self.reader.take_next_sample() {
+            self.writers
+                .insert(s.sample_info().writer_guid().to_bytes());
             last = Some(s.into_value().0);
         }
         last
+    }
+
+    /// The writers (GUIDs) states have come from so far.
+    pub fn writers(&self) -> &BTreeSet<[u8; 16]> {
+        &self.writers
     }
 
     /// Publishes one command payload.

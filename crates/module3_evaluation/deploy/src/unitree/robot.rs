@@ -121,6 +121,8 @@ pub struct UnitreeRobot {
     /// States dropped for a wrong CRC or a short payload.
     pub rejected: u64,
     interface: String,
+    /// The first time the robot's tick went back (from, to): a stream that is not one robot's.
+    tick_back: Option<(u32, u32)>,
 }
 
 impl UnitreeRobot {
@@ -148,6 +150,7 @@ impl UnitreeRobot {
             last: None,
             rejected: 0,
             interface: interface.to_string(),
+            tick_back: None,
         })
     }
 
@@ -210,11 +213,37 @@ impl Robot for UnitreeRobot {
     fn latest(&mut self) -> Result<Option<RobotState>, DeployError> {
         if let Some(p) = self.link.newest() {
             match self.decode(&p) {
-                Some(s) => self.last = Some(s),
+                Some(s) => {
+                    if let Some(last) = &self.last
+                        && s.sequence < last.sequence
+                        && self.tick_back.is_none()
+                    {
+                        self.tick_back = Some((last.sequence as u32, s.sequence as u32));
+                    }
+                    self.last = Some(s);
+                }
                 None => self.rejected += 1,
             }
         }
         Ok(self.last.clone())
+    }
+
+    fn one_source(&self) -> Result<(), String> {
+        let writers = self.link.writers();
+        if writers.len() > 1 {
+            let names: Vec<String> = writers.iter().map(super::dds::guid_hex).collect();
+            return Err(format!(
+                "{} writers of rt/lowstate on this DDS domain ({}): more than one robot (or a second state publisher) answers here, and their states would mix",
+                writers.len(),
+                names.join(", ")
+            ));
+        }
+        if let Some((from, to)) = self.tick_back {
+            return Err(format!(
+                "the robot's tick went back from {from} to {to}: the states are not one robot's stream"
+            ));
+        }
+        Ok(())
     }
 
     fn send(&mut self, cmd: &MotorCommand) -> Result<(), DeployError> {

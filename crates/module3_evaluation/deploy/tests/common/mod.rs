@@ -54,6 +54,7 @@ pub fn run(
         log,
         estimator_alpha: s.twin.estimator_alpha,
         policy: None,
+        operator: None,
     };
     deploy(&s.task, &s.model, policy, robot, cfg, &opts).expect("the deployment runs")
 }
