@@ -1,5 +1,6 @@
 //! `anybipe export`: a checkpoint to the ONNX policy `anybipe train` writes at its end, for a run
 //! that was killed before it got there (or to export any iteration's policy).
+use anybipe_runfiles::POLICY_FILE;
 use anybipe_train::checkpoint::{Checkpoint, export_policy};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -21,7 +22,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
     let out = args.out.unwrap_or_else(|| {
         args.checkpoint
             .parent()
-            .map_or_else(|| PathBuf::from("policy.onnx"), |d| d.join("policy.onnx"))
+            .map_or_else(|| PathBuf::from(POLICY_FILE), |d| d.join(POLICY_FILE))
     });
     export_policy(&out, &ck.ac, &ck.obs_norm, &ck.obs_names)
         .with_context(|| format!("writing {}", out.display()))?;

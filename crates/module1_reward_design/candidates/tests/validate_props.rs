@@ -82,12 +82,27 @@ proptest! {
 #[test]
 fn the_shipped_reference_rewards_pass() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../rewards");
+    let mut checked = Vec::new();
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
         let src = std::fs::read_to_string(&p).unwrap();
         if let Err(r) = validate(&src, &reserved) {
             panic!("{}: {}", p.display(), r.feedback());
         }
+        checked.push(p.file_name().unwrap().to_string_lossy().into_owned());
+    }
+    // Never a pass over an empty or moved folder: every shipped reward was among them.
+    for shipped in [
+        "pointfoot.rs",
+        "h1.rs",
+        "humanoid12.rs",
+        "generic_point.rs",
+        "generic_flat.rs",
+    ] {
+        assert!(
+            checked.iter().any(|c| c == shipped),
+            "{shipped} not checked: {checked:?}"
+        );
     }
 }
 

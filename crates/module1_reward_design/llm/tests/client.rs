@@ -39,12 +39,25 @@ fn messages() -> Vec<Message> {
 }
 
 /// No file under `dir` contains `key`.
-fn assert_key_absent(dir: &Path, key: &str) {
+/// Fails if any file under `dir`, at any depth, holds `key` (as bytes: binary files too), or
+/// cannot be read; returns how many files were read, so a caller can see it read some.
+fn assert_key_absent(dir: &Path, key: &str) -> usize {
+    let mut read = 0;
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
-        let text = std::fs::read_to_string(&p).unwrap_or_default();
-        assert!(!text.contains(key), "{} holds the API key", p.display());
+        if p.is_dir() {
+            read += assert_key_absent(&p, key);
+            continue;
+        }
+        let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert!(
+            !bytes.windows(key.len()).any(|w| w == key.as_bytes()),
+            "{} holds the API key",
+            p.display()
+        );
+        read += 1;
     }
+    read
 }
 
 #[test]
@@ -80,7 +93,11 @@ fn openai_n_sampling_drops_reasoning_and_accounts_tokens() {
     let ledger = client.ledger();
     assert_eq!(ledger.paid_usage().prompt_tokens, 1000);
     assert!((ledger.spent() - (1000.0 * 2.5 + 3000.0 * 10.0) / 1e6).abs() < 1e-12);
-    assert_key_absent(&d, key);
+    assert!(
+        assert_key_absent(&d, key) > 0,
+        "nothing was written to {}",
+        d.display()
+    );
 }
 
 #[test]
@@ -116,7 +133,11 @@ fn anthropic_puts_the_system_prompt_apart_and_drops_thinking() {
     assert_eq!(header("x-api-key").as_deref(), Some(key));
     assert_eq!(header("anthropic-version").as_deref(), Some("2023-06-01"));
     assert_eq!(client.ledger().paid_usage().completion_tokens, 1600);
-    assert_key_absent(&d, key);
+    assert!(
+        assert_key_absent(&d, key) > 0,
+        "nothing was written to {}",
+        d.display()
+    );
 }
 
 #[test]

@@ -347,7 +347,7 @@ impl Trainer {
         summary.total_steps = self.total_steps;
         summary.total_seconds = self.total_seconds;
         summary.checkpoint = last_ckpt;
-        let onnx = self.opts.out_dir.join("policy.onnx");
+        let onnx = self.opts.out_dir.join(anybipe_runfiles::POLICY_FILE);
         self.export_onnx(&onnx)?;
         summary.onnx = Some(onnx);
         summary.reflection = self.reflection.clone();

@@ -74,4 +74,9 @@ pub trait Robot {
     fn one_source(&self) -> Result<(), String> {
         Ok(())
     }
+    /// How long to keep listening after the first state before anything is sent, so that a
+    /// second source is found first (DDS discovery); zero for a robot that cannot have one.
+    fn source_settle(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
 }

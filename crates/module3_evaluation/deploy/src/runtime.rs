@@ -14,10 +14,6 @@ use anybipe_sim::{RobotModel, TaskConfig};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// How long the deploy keeps listening after the first state before it sends anything: a
-/// second writer of the state topic (another robot on the domain) is discovered within it.
-pub const SOURCE_SETTLE: Duration = Duration::from_millis(300);
-
 /// What a deployment is asked.
 #[derive(Debug, Clone)]
 pub struct DeployOptions {
@@ -135,7 +131,7 @@ pub fn deploy(
     // the first command, and refuse if the states are not one robot's.
     let settle = Instant::now();
     let mut first = first;
-    while settle.elapsed() < SOURCE_SETTLE {
+    while settle.elapsed() < robot.source_settle() {
         if let Some(s) = robot.latest()? {
             first = s;
         }

@@ -228,6 +228,11 @@ impl Robot for UnitreeRobot {
         Ok(self.last.clone())
     }
 
+    /// A second writer of `rt/lowstate` (another robot on the domain) is discovered within it.
+    fn source_settle(&self) -> std::time::Duration {
+        std::time::Duration::from_millis(300)
+    }
+
     fn one_source(&self) -> Result<(), String> {
         let writers = self.link.writers();
         if writers.len() > 1 {
