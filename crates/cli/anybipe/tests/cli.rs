@@ -1615,15 +1615,7 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     );
     // The keyboard: keys on stdin, then stdin closes: the source went silent, damping.
     let log = format!("{out}/keys.mcap");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
-        .args(["deploy", WALK, "--unapproved", "--commands", "keyboard"])
-        .args(["--duration", "30", "--log", &log])
-        .current_dir(repo())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = keyboard_deploy(&[], &log);
     child.stdin.take().unwrap().write_all(b"ww").unwrap();
     let o = child.wait_with_output().unwrap();
     let t = text(&o);
@@ -1650,29 +1642,29 @@ fn deploy_takes_commands_from_a_gamepad_and_the_keyboard_and_stops_when_told_or_
     );
 }
 
-#[test]
-fn deploy_with_confirmation_waits_for_the_operators_start_and_go_and_logs_every_press() {
-    use std::io::Write;
+/// `anybipe deploy` of the fixture on the sim robot for 30 s, with keys from a pipe
+/// (`--commands keyboard`) and `extra` arguments, logging to `log`.
+fn keyboard_deploy(extra: &[&str], log: &str) -> std::process::Child {
     use std::process::Stdio;
-    let out = tmp("cli_deploy_confirm");
-    std::fs::create_dir_all(&out).unwrap();
-    let log = format!("{out}/confirm.mcap");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_anybipe"))
-        .args([
-            "deploy",
-            WALK,
-            "--unapproved",
-            "--confirm",
-            "--commands",
-            "keyboard",
-        ])
-        .args(["--duration", "30", "--log", &log])
+    Command::new(env!("CARGO_BIN_EXE_anybipe"))
+        .args(["deploy", WALK, "--unapproved", "--commands", "keyboard"])
+        .args(extra)
+        .args(["--duration", "30", "--log", log])
         .current_dir(repo())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn deploy_with_confirmation_waits_for_the_operators_start_and_go_and_logs_every_press() {
+    use std::io::Write;
+    let out = tmp("cli_deploy_confirm");
+    std::fs::create_dir_all(&out).unwrap();
+    let log = format!("{out}/confirm.mcap");
+    let mut child = keyboard_deploy(&["--confirm"], &log);
     let mut keys = child.stdin.take().unwrap();
     let mut press = |k: &[u8], then_s: u64| {
         keys.write_all(k).unwrap();

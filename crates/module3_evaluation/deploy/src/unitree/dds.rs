@@ -102,7 +102,7 @@ pub struct Link {
 
 /// A writer's GUID as DDS tools print it: the 12-byte prefix and the 4-byte entity id, in hex.
 pub fn guid_hex(g: &[u8; 16]) -> String {
-    let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
+    use anybipe_runfiles::digest::hex;
     format!("{}.{}", hex(&g[..12]), hex(&g[12..]))
 }
 
