@@ -14,6 +14,8 @@ const MIN_FEET_DISTANCE: f32 = 0.1;
 const SOFT_TORQUE_LIMIT: f32 = 0.8;
 /// Contact force above which feet forces are penalised (N).
 const MAX_CONTACT_FORCE: f32 = 100.0;
+/// Share of each joint's range, about its middle, that is free of the joint-limit penalty.
+const SOFT_DOF_POS_LIMIT: f32 = 0.9;
 
 fn moving(s: &State) -> bool {
     s.commands[0].hypot(s.commands[1]) > 0.1 || s.commands[2].abs() > 0.1
@@ -109,6 +111,20 @@ pub fn stand_still(s: &State) -> f32 {
 /// Stay clear of the torque limits.
 pub fn torque_limits(s: &State) -> f32 {
     -0.1 * s.torques.iter().zip(&s.torque_limits).map(|(t, l)| (t.abs() - SOFT_TORQUE_LIMIT * l).max(0.0)).sum::<f32>()
+}
+
+/// Stay inside the soft joint limits: a joint held against its stop passes it under load, and SA
+/// turns red beyond 0.05 rad (docs/results/main_job.md: the hip abduction 0.06 rad past).
+pub fn dof_pos_limits(s: &State) -> f32 {
+    let mut out = 0.0;
+    for i in 0..s.num_dof() {
+        let (lo, hi) = (s.dof_pos_limits_lower[i], s.dof_pos_limits_upper[i]);
+        let mid = 0.5 * (lo + hi);
+        let half = 0.5 * (hi - lo) * SOFT_DOF_POS_LIMIT;
+        let q = s.dof_pos[i];
+        out += (mid - half - q).max(0.0) + (q - mid - half).max(0.0);
+    }
+    -50.0 * out
 }
 
 /// Small torques.

@@ -1,8 +1,10 @@
 //! The task file's `[loop]` section: Algorithm 1's hyperparameters, with the presets `quick` (every
 //! stage on 2 cores in minutes) and `paper` (N=5, K=16, c_bs=0.15, temperature 0.4, fixed length).
 //! Keys set in the task file override the preset; unknown keys are errors naming the file.
-use serde::{Deserialize, Serialize};
+use anybipe_stages::ReferenceSpec;
+use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 /// A `[loop]` section that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -38,10 +40,12 @@ impl SupervisorKind {
 }
 
 /// How long candidates train.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum SupervisorKind {
+    /// Every candidate trains the full length, as the paper does.
     Fixed,
+    /// Successive halving on E_train.
     Halving,
 }
 
@@ -96,21 +100,33 @@ pub struct LoopConfig {
     pub reference_threads: usize,
     /// A reference policy of the user's as the first pi_ref (`anybipe train --reference` syntax:
     /// `onnx:<file>`, `checkpoint:<file>`, `sine`, `pd`; files relative to the task file); with
-    /// `reference_first` it is the teacher of R_ref's training. Empty: none.
-    #[serde(default)]
-    pub reference: String,
+    /// `reference_first` it is the teacher of R_ref's training. Absent: none.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "reference_spec"
+    )]
+    pub reference: Option<ReferenceSpec>,
     /// Seed of the offline designer.
     pub seed: u64,
     /// Reality: a folder of real-robot logs, `<folder>/iter_<i>/<candidate>/*.mcap` (relative to
-    /// the task file), evaluated with the twin for candidates that passed SA; empty: none.
-    #[serde(default)]
-    pub reality_logs: String,
+    /// the task file), evaluated with the twin for candidates that passed SA; absent: none.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "none_if_empty"
+    )]
+    pub reality_logs: Option<PathBuf>,
     /// Reality: a shell command that deploys a candidate that passed SA in the twin and writes
     /// the state-tracker log of the deployment to `$ANYBIPE_LOG` (it is given `$ANYBIPE_POLICY`,
     /// `$ANYBIPE_TASK`, `$ANYBIPE_ITERATION`, `$ANYBIPE_CANDIDATE`, and `$ANYBIPE_EVALUATION`, the
-    /// twin evaluation's folder that `anybipe deploy --evaluation` checks); empty: none.
-    #[serde(default)]
-    pub deploy_hook: String,
+    /// twin evaluation's folder that `anybipe deploy --evaluation` checks); absent: none.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "none_if_empty"
+    )]
+    pub deploy_hook: Option<String>,
     /// Where stage jobs run: `local` (child processes of this machine) or `slurm` (batch jobs
     /// of a Slurm cluster, `[loop.slurm]`; the run folder must be on a filesystem the nodes see).
     #[serde(default)]
@@ -127,6 +143,26 @@ pub struct LoopConfig {
 
 fn default_true() -> bool {
     true
+}
+
+/// The keys of [`LoopConfig`] that a preset leaves unset (`None`, so absent from the preset's
+/// table): a task file may still set them.
+const OPTIONAL_KEYS: &[&str] = &["reference", "reality_logs", "deploy_hook"];
+
+/// An optional value; `""` is none too, as run folders written before these were options say.
+fn none_if_empty<'de, D: Deserializer<'de>, T: FromStr>(d: D) -> Result<Option<T>, D::Error>
+where
+    T::Err: std::fmt::Display,
+{
+    match Option::<String>::deserialize(d)? {
+        Some(s) if !s.is_empty() => s.parse().map(Some).map_err(serde::de::Error::custom),
+        _ => Ok(None),
+    }
+}
+
+/// `reference`, with the key named in its error.
+fn reference_spec<'de, D: Deserializer<'de>>(d: D) -> Result<Option<ReferenceSpec>, D::Error> {
+    none_if_empty(d).map_err(|e: D::Error| serde::de::Error::custom(format!("`reference`: {e}")))
 }
 
 /// Where stage jobs run.
@@ -179,30 +215,23 @@ impl Default for SlurmConfig {
 }
 
 fn default_min_std() -> f64 {
-    crate::supervisor::Divergence::default().min_std
+    crate::training_supervisor::Divergence::default().min_std
 }
 
 fn default_min_episode_steps() -> f64 {
-    crate::supervisor::Divergence::default().min_episode_steps
+    crate::training_supervisor::Divergence::default().min_episode_steps
 }
 
 /// The two presets.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
+    /// Every stage on 2 cores in minutes.
     Quick,
+    /// N=5, K=16, c_bs=0.15, fixed length.
     Paper,
 }
 
 impl Preset {
-    /// Parses `quick` or `paper`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "quick" => Some(Preset::Quick),
-            "paper" => Some(Preset::Paper),
-            _ => None,
-        }
-    }
-
     /// The preset's settings.
     pub fn config(self) -> LoopConfig {
         match self {
@@ -227,10 +256,10 @@ impl Preset {
                 reference_iterations: 3000,
                 reference_until_walks: true,
                 reference_threads: 0,
-                reference: String::new(),
+                reference: None,
                 seed: 1,
-                reality_logs: String::new(),
-                deploy_hook: String::new(),
+                reality_logs: None,
+                deploy_hook: None,
                 scheduler: SchedulerKind::Local,
                 slurm: SlurmConfig::default(),
                 videos: true,
@@ -268,10 +297,13 @@ impl LoopConfig {
         let mut merged = base.as_table().cloned().unwrap_or_default();
         if let Some(t) = table {
             for (k, v) in t {
-                if !merged.contains_key(k) {
+                if !merged.contains_key(k) && !OPTIONAL_KEYS.contains(&k.as_str()) {
+                    let mut known: Vec<&str> = merged.keys().map(String::as_str).collect();
+                    known.extend(OPTIONAL_KEYS);
+                    known.sort_unstable();
                     return Err(err(format!(
                         "unknown key `{k}` (known: {})",
-                        merged.keys().cloned().collect::<Vec<_>>().join(", ")
+                        known.join(", ")
                     )));
                 }
                 merged.insert(k.clone(), v.clone());
@@ -301,28 +333,17 @@ impl LoopConfig {
             )));
         }
         let base = path.parent().unwrap_or(Path::new("."));
-        if !cfg.reality_logs.is_empty() && Path::new(&cfg.reality_logs).is_relative() {
-            cfg.reality_logs = base.join(&cfg.reality_logs).display().to_string();
-        }
-        match cfg.reference.split_once(':') {
-            _ if cfg.reference.is_empty() => {}
-            None if matches!(cfg.reference.as_str(), "sine" | "pd" | "controller") => {}
-            Some((kind @ ("onnx" | "checkpoint"), file)) if !file.is_empty() => {
-                let file = base.join(file);
-                if !file.is_file() {
-                    return Err(err(format!(
-                        "`reference`: {kind} file {} does not exist",
-                        file.display()
-                    )));
-                }
-                cfg.reference = format!("{kind}:{}", file.display());
-            }
-            _ => {
+        cfg.reality_logs = cfg.reality_logs.map(|d| base.join(d));
+        if let Some(spec) = cfg.reference.take() {
+            let spec = spec.relative_to(base);
+            if let Some(file) = spec.file().filter(|f| !f.is_file()) {
                 return Err(err(format!(
-                    "`reference = \"{}\"`: expected onnx:<file>, checkpoint:<file>, sine or pd",
-                    cfg.reference
+                    "`reference`: {} file {} does not exist",
+                    spec.kind(),
+                    file.display()
                 )));
             }
+            cfg.reference = Some(spec);
         }
         Ok(cfg)
     }
@@ -370,21 +391,26 @@ mod tests {
         assert!(LoopConfig::resolve(Preset::Quick, path, Some(&t)).is_err());
         let t: toml::Table = toml::from_str("reality_logs = \"logs\"").unwrap();
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
-        assert_eq!(c.reality_logs, "tasks/logs", "relative to the task file");
+        assert_eq!(
+            c.reality_logs.as_deref(),
+            Some(Path::new("tasks/logs")),
+            "relative to the task file"
+        );
         // R_ref trains longer than a candidate in the quick preset; 0 means as long.
         assert_eq!(Preset::Quick.config().reference_target(), 3000);
         let t: toml::Table = toml::from_str("reference_iterations = 0").unwrap();
         let c = LoopConfig::resolve(Preset::Quick, path, Some(&t)).unwrap();
         assert_eq!(c.reference_target(), c.train_iterations);
         for (spec, wanted) in [
-            ("sine", Ok("sine".to_string())),
+            ("sine", Ok(Some(ReferenceSpec::Sine))),
+            ("", Ok(None)),
             (
                 "onnx:nowhere.onnx",
                 Err("onnx file tasks/nowhere.onnx does not exist"),
             ),
             (
                 "pid",
-                Err("expected onnx:<file>, checkpoint:<file>, sine or pd"),
+                Err("`reference`: `pid`: expected onnx:<file>, checkpoint:<file>, sine or pd"),
             ),
         ] {
             let t: toml::Table = toml::from_str(&format!("reference = \"{spec}\"")).unwrap();

@@ -7,16 +7,55 @@ use std::path::Path;
 /// Name of the file in the run folder.
 pub const COSTS_FILE: &str = "costs.json";
 
-/// The stage name of a job's wait in a cluster's queue (a cost row of its own before the job's).
-pub const QUEUE_STAGE: &str = "queue";
+/// What a job of the loop is: one of its stages, or a job's wait in a cluster's queue (a cost
+/// row of its own before the job's). Spelt in lower case in `costs.json` and the report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    Design,
+    Queue,
+    Train,
+    Eval,
+    Render,
+    Deploy,
+}
+
+impl JobKind {
+    /// Every kind, in the order of the report's cost table.
+    pub const ALL: [JobKind; 6] = [
+        JobKind::Design,
+        JobKind::Queue,
+        JobKind::Train,
+        JobKind::Eval,
+        JobKind::Render,
+        JobKind::Deploy,
+    ];
+
+    /// Its name, as `costs.json` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            JobKind::Design => "design",
+            JobKind::Queue => "queue",
+            JobKind::Train => "train",
+            JobKind::Eval => "eval",
+            JobKind::Render => "render",
+            JobKind::Deploy => "deploy",
+        }
+    }
+}
+
+impl std::fmt::Display for JobKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// One stage job as it ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageCost {
     /// Iteration of Algorithm 1; `None` for the reference reward's training.
     pub iteration: Option<usize>,
-    /// `design`, `train`, `eval`, `deploy`, or `queue` (a cluster's queue wait before one).
-    pub stage: String,
+    pub stage: JobKind,
     /// The candidate, for trainings, evaluations and deployments.
     pub candidate: Option<String>,
     /// For trainings: the iteration it trained to (the supervisor's rung).
@@ -86,10 +125,10 @@ impl Costs {
 mod tests {
     use super::*;
 
-    fn job(iteration: usize, stage: &str, start: f64, wall: f64) -> StageCost {
+    fn job(iteration: usize, stage: JobKind, start: f64, wall: f64) -> StageCost {
         StageCost {
             iteration: Some(iteration),
-            stage: stage.into(),
+            stage,
             candidate: None,
             target: None,
             start_unix: start,
@@ -102,14 +141,14 @@ mod tests {
     fn parallel_jobs_count_once_in_elapsed_and_fully_in_total() {
         let c = Costs {
             jobs: vec![
-                job(0, "train", 0.0, 10.0),
-                job(0, "train", 2.0, 10.0),
-                job(0, "train", 20.0, 5.0),
-                job(0, "eval", 30.0, 3.0),
-                job(1, "train", 100.0, 1.0),
+                job(0, JobKind::Train, 0.0, 10.0),
+                job(0, JobKind::Train, 2.0, 10.0),
+                job(0, JobKind::Train, 20.0, 5.0),
+                job(0, JobKind::Eval, 30.0, 3.0),
+                job(1, JobKind::Train, 100.0, 1.0),
             ],
         };
-        let train0 = |j: &StageCost| j.iteration == Some(0) && j.stage == "train";
+        let train0 = |j: &StageCost| j.iteration == Some(0) && j.stage == JobKind::Train;
         assert_eq!(c.total(train0), 25.0);
         assert_eq!(c.elapsed(train0), 17.0);
         assert_eq!(c.elapsed(|j| j.iteration == Some(0)), 20.0);

@@ -2,6 +2,7 @@
 //! jobs running now (per candidate: stage, training progress, env-steps/s) with an estimate of the
 //! time left in the iteration's training. The binary draws it (progress bars); the loop only
 //! collects it.
+use crate::costs::JobKind;
 use anybipe_runfiles::Progress;
 
 /// One running job.
@@ -9,8 +10,7 @@ use anybipe_runfiles::Progress;
 pub struct JobView {
     /// The candidate (or `reference`, or `design` for a design round).
     pub name: String,
-    /// `design`, `train`, `eval` or `deploy`.
-    pub stage: String,
+    pub stage: JobKind,
     /// Seconds it has run.
     pub elapsed_s: f64,
     /// For trainings: the iteration it trains to, and its last `progress.json` (none before its
@@ -73,11 +73,15 @@ pub fn training_eta(
         return None;
     }
     let pace = paces.iter().map(|p| p.0).sum::<f64>() / paces.len() as f64;
-    let running = jobs.iter().filter(|j| j.stage == "train").count().max(1);
+    let running = jobs
+        .iter()
+        .filter(|j| j.stage == JobKind::Train)
+        .count()
+        .max(1);
     // Running jobs without a reported pace yet still have their whole target to go.
     let unreported: usize = jobs
         .iter()
-        .filter(|j| j.stage == "train" && j.progress.is_none())
+        .filter(|j| j.stage == JobKind::Train && j.progress.is_none())
         .filter_map(|j| j.target)
         .sum();
     let left: usize = paces.iter().map(|p| p.1).sum::<usize>()
@@ -94,7 +98,7 @@ mod tests {
     fn train(it: usize, target: usize, eta_s: f64) -> JobView {
         JobView {
             name: "c".into(),
-            stage: "train".into(),
+            stage: JobKind::Train,
             elapsed_s: 1.0,
             target: Some(target),
             progress: Some(Progress {

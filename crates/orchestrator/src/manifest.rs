@@ -1,7 +1,7 @@
 //! `manifest.json` of a loop run: what is done, per iteration and candidate, with how each
 //! training ended and what SA said. The loop writes it after every stage; the report and
 //! `anybipe run` read it.
-use crate::supervisor::Stop;
+use crate::training_supervisor::Stop;
 use anybipe_runfiles::evaluation::{Gait, Light};
 use anybipe_runfiles::round::Category;
 use serde::{Deserialize, Serialize};

@@ -180,12 +180,13 @@ fn counted(run: &Path) -> Job {
     )
 }
 
-/// Not a test on its own: the "loop" that the adoption test starts as a process and kills.
+/// Not a test on its own (ignored): the "loop" that the adoption test starts as a process and
+/// kills.
 #[test]
+#[ignore = "a child process: run by a_loop_killed_with_kill_9_has_its_running_job_adopted_on_resume"]
 fn killed_loop_child() {
-    let Ok(run) = std::env::var("ANYBIPE_SLURM_TEST_CHILD") else {
-        return;
-    };
+    let run = std::env::var("ANYBIPE_SLURM_TEST_CHILD")
+        .expect("run only by its parent test, with ANYBIPE_SLURM_TEST_CHILD set");
     let run = PathBuf::from(run);
     let mut s = scheduler(&run);
     s.submit(counted(&run));
@@ -201,7 +202,7 @@ fn a_loop_killed_with_kill_9_has_its_running_job_adopted_on_resume() {
     let _turn = cluster();
     let run = dir("adopt");
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "killed_loop_child", "--nocapture"])
+        .args(["--exact", "--ignored", "killed_loop_child", "--nocapture"])
         .env("ANYBIPE_SLURM_TEST_CHILD", &run)
         .spawn()
         .unwrap();

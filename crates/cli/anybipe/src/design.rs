@@ -5,11 +5,12 @@ use anybipe_llm::designer::Designer;
 use anybipe_llm::prompts::{
     self, CodingReference, FailedCandidate, FeedbackContext, TaskContext, Templates,
 };
-use anybipe_llm::round::RoundReport;
 use anybipe_llm::round::{Source, run_round};
 use anybipe_llm::{LlmClient, LlmConfig, ProviderKind};
 use anybipe_rewards::reflection::Reflection;
-use anybipe_runfiles::round::{CANDIDATES_DIR, LLM_DIR, ROUND_FILE, SOURCE_FILE, SteeringReport};
+use anybipe_runfiles::round::{
+    CANDIDATES_DIR, LLM_DIR, ROUND_FILE, RoundReport, SOURCE_FILE, SteeringReport,
+};
 use anybipe_sim::{LocomotionEnv, TaskConfig};
 use anybipe_stages::DesignArgs;
 use anyhow::{Context, Result, bail};
@@ -125,7 +126,7 @@ fn trained_feedback(
         e_train: selection.e_train,
         evaluation: match evaluation {
             Some(dir) => {
-                let file = dir.join(anybipe_eval::evaluation::FEEDBACK_FILE);
+                let file = dir.join(anybipe_runfiles::evaluation::FEEDBACK_FILE);
                 Some(std::fs::read_to_string(&file).with_context(|| {
                     format!(
                         "--evaluation: reading {} (written by `anybipe eval`)",

@@ -1,12 +1,12 @@
 //! `anybipe eval`: runs an exported ONNX policy in the sim-to-sim twin and evaluates reality logs
 //! (F and SA), printing Table 2 and the safety verdict and writing the evaluation folder.
-use anybipe_eval::evaluation::{EVALUATION_FILE, FEEDBACK_FILE, TABLE_FILE};
 use anybipe_eval::homomorphic::TermReads;
 use anybipe_eval::{EvaluationFiles, Request, evaluate};
 use anybipe_policy::OnnxPolicy;
 use anybipe_rewards::reflection::Reflection;
+use anybipe_runfiles::evaluation::{EVALUATION_FILE, FEEDBACK_FILE, TABLE_FILE};
 use anybipe_sim::{RewardFn, TaskConfig};
-use anybipe_stages::EvalArgs;
+use anybipe_stages::{EvalArgs, RewardSpec};
 use anybipe_train::trainer::REFLECTION_FILE;
 use anyhow::{Context, Result, bail};
 use std::path::Path;
@@ -18,19 +18,15 @@ fn reward_for(
     task: &TaskConfig,
     robot: &anybipe_sim::RobotConfig,
 ) -> Result<(Arc<dyn RewardFn>, TermReads)> {
-    if args.reward == "reference" {
-        let (r, src) = crate::loading::reference_reward(robot)?;
-        let reads = anybipe_candidates::reads::fields_read(src)
-            .context("the built-in reference reward does not parse")?;
-        return Ok((Arc::new(r), reads));
-    }
-    if !args.reward.ends_with(".rs") {
-        bail!(
-            "--reward {}: give `reference` or a reward source file (*.rs)",
-            args.reward
-        );
-    }
-    let src = Path::new(&args.reward);
+    let src = match &args.reward {
+        RewardSpec::Reference => {
+            let (r, src) = crate::loading::reference_reward(robot)?;
+            let reads = anybipe_candidates::reads::fields_read(src)
+                .context("the built-in reference reward does not parse")?;
+            return Ok((Arc::new(r), reads));
+        }
+        RewardSpec::File(src) => src.as_path(),
+    };
     let source = std::fs::read_to_string(src)
         .with_context(|| format!("reading --reward {}", src.display()))?;
     let reads = anybipe_candidates::reads::fields_read(&source).unwrap_or_default();

@@ -106,8 +106,8 @@ impl Observer for Terminal {
                     "  {prefix:<20} {spinner} {msg}"
                 };
                 b.set_style(ProgressStyle::with_template(template).expect("valid template"));
-                b.set_prefix(if j.name == j.stage {
-                    j.stage.clone()
+                b.set_prefix(if j.name == j.stage.name() {
+                    j.stage.name().to_string()
                 } else {
                     format!("{} {}", j.stage, j.name)
                 });

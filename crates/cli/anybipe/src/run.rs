@@ -18,9 +18,9 @@ pub struct RunArgs {
     /// the offline designer when it has none.
     #[arg(long)]
     llm: Option<String>,
-    /// `quick` (every stage on 2 cores in minutes) or `paper` (N=5, K=16, c_bs=0.15, fixed length).
-    #[arg(long, default_value = "quick")]
-    preset: String,
+    /// The loop's settings before the task's [loop] keys.
+    #[arg(long, value_enum, default_value_t = Preset::Quick)]
+    preset: Preset,
     /// Run folder (config.toml, manifest.json, iter_<i>/{design,train,eval,logs}, best/).
     #[arg(long, default_value = "runs/run")]
     out: PathBuf,
@@ -43,10 +43,9 @@ pub struct RunArgs {
     /// Override the envs per training.
     #[arg(long)]
     envs: Option<usize>,
-    /// Override the training supervisor: `halving` (successive halving on E_train) or `fixed`
-    /// (every candidate trains the full length, as the paper does).
-    #[arg(long, value_parser = ["halving", "fixed"])]
-    supervisor: Option<String>,
+    /// Override the training supervisor.
+    #[arg(long, value_enum)]
+    supervisor: Option<SupervisorKind>,
 }
 
 /// Runs `anybipe run`.
@@ -72,9 +71,7 @@ pub fn run(args: RunArgs) -> Result<()> {
                     args.out.display()
                 );
             }
-            let Some(preset) = Preset::parse(&args.preset) else {
-                bail!("--preset {}: give `quick` or `paper`", args.preset);
-            };
+            let preset = args.preset;
             let path = crate::simulate::resolve(&args.task);
             let (task, _) = TaskConfig::load(&path)?;
             let mut loop_cfg = LoopConfig::resolve(preset, &path, task.loop_.as_ref())?;
@@ -93,9 +90,9 @@ pub fn run(args: RunArgs) -> Result<()> {
             if let Some(e) = args.envs {
                 loop_cfg.envs = e;
             }
-            match args.supervisor.as_deref() {
-                Some("fixed") => loop_cfg.supervisor = SupervisorKind::Fixed,
-                Some(_) => {
+            match args.supervisor {
+                Some(SupervisorKind::Fixed) => loop_cfg.supervisor = SupervisorKind::Fixed,
+                Some(SupervisorKind::Halving) => {
                     loop_cfg.supervisor = SupervisorKind::Halving;
                     loop_cfg.rungs = loop_cfg.rungs.max(2);
                 }

@@ -2,7 +2,7 @@
 use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
 use anybipe_rewards::selection::SelectionConfig;
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
-use anybipe_stages::TrainArgs;
+use anybipe_stages::{RewardSpec, TrainArgs};
 use anybipe_train::reference::from_spec;
 use anybipe_train::{TrainOptions, Trainer};
 use anyhow::{Context, Result, bail};
@@ -15,10 +15,9 @@ fn reward_for(
     task: &TaskConfig,
     robot: &anybipe_sim::RobotConfig,
 ) -> Result<Arc<dyn RewardFn>> {
-    match args.reward.as_str() {
-        "reference" => Ok(Arc::new(crate::loading::reference_reward(robot)?.0)),
-        path if path.ends_with(".rs") => candidate_reward(Path::new(path), args, task, robot),
-        other => bail!("--reward {other}: give `reference` or a reward source file (*.rs)"),
+    match &args.reward {
+        RewardSpec::Reference => Ok(Arc::new(crate::loading::reference_reward(robot)?.0)),
+        RewardSpec::File(path) => candidate_reward(path, args, task, robot),
     }
 }
 
@@ -55,11 +54,7 @@ fn candidate_reward(
     }
     // After the sandbox the run still opens the model and the reference policy's file.
     let mut readable = task.input_paths(robot);
-    if let Some(file) = args
-        .reference
-        .as_deref()
-        .and_then(anybipe_train::reference::spec_file)
-    {
+    if let Some(file) = args.reference.as_ref().and_then(|r| r.file()) {
         readable.push(std::path::absolute(file).unwrap_or_else(|_| file.to_path_buf()));
     }
     let reward: Arc<dyn RewardFn> = crate::loading::compile_and_load(
@@ -166,7 +161,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("building the environment of {}", path.display()))?;
     let spec = args.reference.clone();
     let build = move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| {
-        from_spec(spec.as_deref().unwrap_or(""), env, &cfg.reference)
+        let spec = spec.as_ref().expect("built only when --reference is given");
+        from_spec(spec, env, &cfg.reference)
     };
     let opts = TrainOptions {
         out_dir: args.out.clone(),

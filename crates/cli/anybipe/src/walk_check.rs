@@ -29,7 +29,7 @@ fn check(task: &Path, out: &Path, iteration: usize, onnx: &Path) -> WalkVerdict 
     let mut args = EvalArgs::new(
         Some(onnx.to_path_buf()),
         task.to_path_buf(),
-        "reference".into(),
+        anybipe_stages::RewardSpec::Reference,
         dir.clone(),
     );
     args.overwrite = true;

@@ -1,12 +1,17 @@
 //! ARCHITECTURE.md's dependency rules hold: every workspace crate's normal dependencies are
-//! exactly what its line in the document says (read from `cargo metadata`), and MuJoCo is linked
-//! only by the crates that step it and those above them.
+//! exactly what its line in the document says (read from `cargo metadata`), no dependency points
+//! up the layers (core < modules < orchestrator < cli), and MuJoCo is linked only by the crates
+//! that step it and those above them.
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::Command;
 
 type Graph = BTreeMap<String, BTreeSet<String>>;
+
+/// The layers, bottom first: a crate may depend on its own layer and those below it. `dev` is
+/// the tests' helpers, which only tests use (no normal dependency may name them).
+const LAYERS: [&str; 5] = ["core", "modules", "orchestrator", "cli", "dev"];
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -15,8 +20,9 @@ fn root() -> &'static Path {
         .expect("the workspace root")
 }
 
-/// The rules of ARCHITECTURE.md's dependency block: `crate <- a, b, c` (or `(nothing)`).
-fn documented() -> Graph {
+/// The rules of ARCHITECTURE.md's dependency block: `crate [layer] <- a, b, c` (or
+/// `(nothing)`), as each crate's dependencies and its layer.
+fn documented() -> (Graph, BTreeMap<String, usize>) {
     let path = root().join("ARCHITECTURE.md");
     let text = std::fs::read_to_string(&path).expect("ARCHITECTURE.md");
     let section = text
@@ -28,6 +34,7 @@ fn documented() -> Graph {
         .nth(1)
         .expect("the dependency section's code block");
     let mut rules = Graph::new();
+    let mut layers = BTreeMap::new();
     for line in block
         .lines()
         .filter(|l| !l.starts_with(' ') && l.contains("<-"))
@@ -37,14 +44,24 @@ fn documented() -> Graph {
             "(nothing)" => BTreeSet::new(),
             list => list.split(',').map(|d| d.trim().to_string()).collect(),
         };
-        let name = name.trim().to_string();
+        let (name, layer) = name
+            .split_once('[')
+            .and_then(|(n, l)| Some((n.trim().to_string(), l.split_once(']')?.0.trim())))
+            .unwrap_or_else(|| panic!("{}: `{line}` names no [layer]", path.display()));
+        let rank = LAYERS.iter().position(|l| *l == layer).unwrap_or_else(|| {
+            panic!(
+                "{}: `{name}` is in layer `{layer}`, not one of {LAYERS:?}",
+                path.display()
+            )
+        });
+        layers.insert(name.clone(), rank);
         assert!(
             rules.insert(name.clone(), deps).is_none(),
             "{}: `{name}` has two rules",
             path.display()
         );
     }
-    rules
+    (rules, layers)
 }
 
 /// Every workspace package's normal (not dev, not build) dependencies, by name.
@@ -83,7 +100,7 @@ fn actual() -> Graph {
 
 #[test]
 fn every_crate_depends_on_exactly_what_architecture_md_allows() {
-    let (doc, real) = (documented(), actual());
+    let ((doc, _), real) = (documented(), actual());
     let mut wrong = Vec::new();
     for (name, deps) in &real {
         match doc.get(name) {
@@ -107,6 +124,34 @@ fn every_crate_depends_on_exactly_what_architecture_md_allows() {
         wrong.is_empty(),
         "ARCHITECTURE.md and Cargo.toml disagree:\n{}",
         wrong.join("\n")
+    );
+}
+
+#[test]
+fn no_dependency_points_up_the_layers() {
+    let ((_, layers), real) = (documented(), actual());
+    let dev = LAYERS.iter().position(|l| *l == "dev").unwrap();
+    let mut up = Vec::new();
+    for (name, deps) in &real {
+        let Some(&from) = layers.get(name) else {
+            continue; // the test above names a crate without a rule
+        };
+        for dep in deps {
+            let Some(&to) = layers.get(dep) else {
+                continue; // not a workspace crate
+            };
+            if to > from || to == dev {
+                up.push(format!(
+                    "{name} [{}] -> {dep} [{}]",
+                    LAYERS[from], LAYERS[to]
+                ));
+            }
+        }
+    }
+    assert!(
+        up.is_empty(),
+        "dependencies that point up:\n{}",
+        up.join("\n")
     );
 }
 

@@ -2,6 +2,7 @@
 //! `eval`. The command line parses them (`#[command(flatten)]`-free: each is a subcommand's
 //! `clap::Args`), the loop builds them as values and [`Stage::to_args`] turns them into the
 //! command line; parsing that command line gives the same value back (tested per stage).
+use crate::spec::{ReferenceSpec, RewardSpec};
 use std::path::PathBuf;
 
 /// Arguments of `anybipe train`.
@@ -13,11 +14,11 @@ pub struct TrainArgs {
     /// Reward: `reference` for the robot's human-engineered reward (rewards/<robot>.rs), or a
     /// reward source file (*.rs, see `anybipe reward form`): it is validated, compiled into
     /// <out>/reward/, and loaded only after this process has entered the sandbox (writable: --out).
-    #[arg(long, default_value = "reference")]
-    pub reward: String,
+    #[arg(long, default_value = RewardSpec::REFERENCE)]
+    pub reward: RewardSpec,
     /// Reference policy for the teacher term: onnx:<file>, checkpoint:<file>, sine or pd.
     #[arg(long)]
-    pub reference: Option<String>,
+    pub reference: Option<ReferenceSpec>,
     /// Run folder (checkpoints model_<it>.ckpt, TensorBoard events, policy.onnx).
     #[arg(long, default_value = "runs/train")]
     pub out: PathBuf,
@@ -68,7 +69,7 @@ pub const WALK_CHECK_EVERY: usize = 100;
 
 impl TrainArgs {
     /// A training of `reward` into `out` with every other argument at its default.
-    pub fn new(task: PathBuf, reward: String, out: PathBuf) -> Self {
+    pub fn new(task: PathBuf, reward: RewardSpec, out: PathBuf) -> Self {
         Self {
             task,
             reward,
@@ -90,7 +91,7 @@ impl TrainArgs {
 
     /// Whether the process will load candidate code (a reward file, not `reference`).
     pub fn loads_candidate_code(&self) -> bool {
-        self.reward.ends_with(".rs")
+        self.reward.loads_candidate_code()
     }
 }
 
@@ -191,8 +192,8 @@ pub struct EvalArgs {
     pub task: PathBuf,
     /// Reward whose terms are re-measured: `reference` (the robot's human-engineered reward) or a
     /// reward source file (*.rs), compiled and loaded inside the sandbox as for training.
-    #[arg(long, default_value = "reference")]
-    pub reward: String,
+    #[arg(long, default_value = RewardSpec::REFERENCE)]
+    pub reward: RewardSpec,
     /// A real robot's state-tracker log (MCAP, docs/state-tracker-log.md); may be repeated.
     #[arg(long = "log")]
     pub logs: Vec<PathBuf>,
@@ -223,7 +224,7 @@ pub struct EvalArgs {
 
 impl EvalArgs {
     /// An evaluation of `policy` into `out` with every other argument at its default.
-    pub fn new(policy: Option<PathBuf>, task: PathBuf, reward: String, out: PathBuf) -> Self {
+    pub fn new(policy: Option<PathBuf>, task: PathBuf, reward: RewardSpec, out: PathBuf) -> Self {
         Self {
             policy,
             task,
@@ -240,7 +241,7 @@ impl EvalArgs {
 
     /// Whether the process will load candidate code (a reward file, not `reference`).
     pub fn loads_candidate_code(&self) -> bool {
-        self.reward.ends_with(".rs")
+        self.reward.loads_candidate_code()
     }
 }
 

@@ -4,5 +4,7 @@
 //! compile time; [`args::Stage::to_args`] is the one place that spells the flags.
 pub mod args;
 pub mod env;
+pub mod spec;
 
 pub use args::{DesignArgs, EvalArgs, RenderArgs, Stage, TrainArgs, WALK_CHECK_EVERY};
+pub use spec::{ReferenceSpec, RewardSpec, SpecError};

@@ -1,6 +1,8 @@
 //! Every stage's arguments survive the trip through the command line: what the loop builds is
 //! what the stage parses (property tests over the value space, and the loop's own shapes).
-use anybipe_stages::{DesignArgs, EvalArgs, RenderArgs, Stage, TrainArgs};
+use anybipe_stages::{
+    DesignArgs, EvalArgs, ReferenceSpec, RenderArgs, RewardSpec, Stage, TrainArgs,
+};
 use clap::Parser;
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -29,12 +31,29 @@ fn text() -> impl Strategy<Value = String> {
     "[a-zA-Z0-9_:./= -]{0,16}"
 }
 
+fn reward() -> impl Strategy<Value = RewardSpec> {
+    prop_oneof![
+        Just(RewardSpec::Reference),
+        "(/|-)?([a-zA-Z0-9_ -]{1,8}/){0,3}[a-zA-Z0-9_ -]{1,8}[.]rs"
+            .prop_map(|p| RewardSpec::File(PathBuf::from(p))),
+    ]
+}
+
+fn reference() -> impl Strategy<Value = ReferenceSpec> {
+    prop_oneof![
+        Just(ReferenceSpec::Sine),
+        Just(ReferenceSpec::Pd),
+        path().prop_map(ReferenceSpec::Onnx),
+        path().prop_map(ReferenceSpec::Checkpoint),
+    ]
+}
+
 fn train() -> impl Strategy<Value = TrainArgs> {
     (
         (
             path(),
-            text(),
-            proptest::option::of(text()),
+            reward(),
+            proptest::option::of(reference()),
             path(),
             any::<bool>(),
         ),
@@ -147,7 +166,7 @@ fn eval() -> impl Strategy<Value = EvalArgs> {
         (
             proptest::option::of(path()),
             path(),
-            text(),
+            reward(),
             proptest::collection::vec(path(), 0..3),
         ),
         (
@@ -238,7 +257,7 @@ fn the_defaults_are_the_command_lines_defaults() {
     };
     let train = TrainArgs::new(
         "tasks/pointfoot_flat.toml".into(),
-        "reference".into(),
+        RewardSpec::Reference,
         "runs/train".into(),
     );
     assert_eq!(bare(&["train"]), Stage::Train(train));
@@ -247,7 +266,7 @@ fn the_defaults_are_the_command_lines_defaults() {
     let eval = EvalArgs::new(
         None,
         "tasks/pointfoot_flat.toml".into(),
-        "reference".into(),
+        RewardSpec::Reference,
         "runs/eval".into(),
     );
     assert_eq!(bare(&["eval"]), Stage::Eval(eval));
@@ -257,7 +276,7 @@ fn the_defaults_are_the_command_lines_defaults() {
 
 #[test]
 fn flags_the_loop_does_not_set_are_not_written() {
-    let t = TrainArgs::new("t.toml".into(), "r.rs".into(), "o".into());
+    let t = TrainArgs::new("t.toml".into(), RewardSpec::File("r.rs".into()), "o".into());
     let line = Stage::Train(t).to_args();
     assert_eq!(
         line,

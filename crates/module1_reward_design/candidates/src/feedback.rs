@@ -1,8 +1,6 @@
 //! What a candidate gets back: one category per outcome, a short text for the next prompt.
 use serde::{Deserialize, Serialize};
 
-pub use anybipe_runfiles::round::{Category, Warning};
-
 /// A problem located in the candidate's own file.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Located {

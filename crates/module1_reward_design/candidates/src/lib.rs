@@ -25,7 +25,5 @@ pub use error::CandidateError;
 
 /// The guide to the reward form (`docs/reward-form.md`), quoted by the prompts.
 pub const GUIDE: &str = include_str!("../../../../docs/reward-form.md");
-pub use feedback::{Category, Located, Warning};
-pub use pipeline::{
-    BatchOptions, BatchReport, CandidateInput, CandidateReport, Prepared, check_batch, prepare,
-};
+pub use feedback::Located;
+pub use pipeline::{BatchOptions, BatchReport, CandidateInput, Prepared, check_batch, prepare};

@@ -3,10 +3,10 @@
 //! candidate's files stay in its own folder `<out>/<name>/`.
 use crate::compile::{self, StateLib, Toolchain};
 use crate::error::CandidateError;
-use crate::feedback::Category;
 use crate::smoke::SmokeSettings;
 use crate::validate::validate;
 use crate::worker::{Job, WorkerCommand, smoke_in_worker};
+use anybipe_runfiles::round::Category;
 use anybipe_runfiles::write_atomic;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -67,7 +67,7 @@ impl BatchOptions {
     }
 }
 
-pub use anybipe_runfiles::round::CandidateReport;
+use anybipe_runfiles::round::CandidateReport;
 
 /// The batch's outcome with its timings.
 #[derive(Debug, Clone, Serialize, Deserialize)]

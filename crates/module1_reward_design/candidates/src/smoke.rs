@@ -1,6 +1,6 @@
 //! The smoke check: a candidate's terms on a short random-action rollout, before any training.
 //! Panics and non-finite values stop the candidate; constant and dominant terms are warnings.
-use crate::feedback::{Category, Warning};
+use anybipe_runfiles::round::{Category, Warning};
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
 use anybipe_state::State;
@@ -31,7 +31,7 @@ impl Default for SmokeSettings {
 /// A term is "dominant" when its mean magnitude exceeds the median of the others' by this factor.
 pub const DOMINANCE_RATIO: f64 = 1000.0;
 
-pub use anybipe_runfiles::round::{SmokeReport, TermStats};
+use anybipe_runfiles::round::{SmokeReport, TermStats};
 
 #[derive(Clone, Copy)]
 struct Acc {

@@ -1,7 +1,8 @@
 //! Static checks on a candidate's text before it reaches `rustc`: the candidate may only compute
 //! with numbers, arrays, slices, iterators and the state catalog. Everything is an allow-list, so a
 //! construct nobody thought of is rejected rather than let through.
-use crate::feedback::{Category, Located};
+use crate::feedback::Located;
+use anybipe_runfiles::round::Category;
 use proc_macro2::Span;
 use quote::ToTokens;
 use std::collections::{HashMap, HashSet};

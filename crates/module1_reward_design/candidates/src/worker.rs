@@ -4,11 +4,12 @@
 //! job. The parent reads how the worker ended: a result file, a CPU-time kill, a stack overflow,
 //! an allocation failure or any other death, each its own category.
 use crate::error::CandidateError;
-use crate::feedback::Category;
 use crate::limits::{Finished, run_with_timeout};
 use crate::loaded::LoadedReward;
 use crate::sandbox::{self, Policy};
-use crate::smoke::{SmokeReport, SmokeSettings, smoke_check};
+use crate::smoke::{SmokeSettings, smoke_check};
+use anybipe_runfiles::round::Category;
+use anybipe_runfiles::round::SmokeReport;
 use anybipe_runfiles::write_atomic;
 use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
 use serde::{Deserialize, Serialize};

@@ -21,12 +21,14 @@ fn outcome<T, E: std::fmt::Display>(r: Result<T, E>) -> String {
     }
 }
 
-/// Runs only inside the child: enters the sandbox and reports what each attempt did.
+/// The child of the test below, never a test of its own (ignored, so it cannot pass by doing
+/// nothing): enters the sandbox and reports what each attempt did.
 #[test]
+#[ignore = "a child process: run by sandboxed_child_reads_its_inputs_only_writes_its_folder_and_has_no_environment"]
 fn probe_child() {
-    let Some(dir) = std::env::var_os(PROBE_ENV).map(PathBuf::from) else {
-        return;
-    };
+    let dir = std::env::var_os(PROBE_ENV)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("run only by its parent test, with {PROBE_ENV} set"));
     let input = dir.parent().unwrap().join("input.txt");
     let proof = sandbox::enter(&Policy {
         writable: vec![dir.clone()],
@@ -131,7 +133,13 @@ fn sandboxed_child_reads_its_inputs_only_writes_its_folder_and_has_no_environmen
     std::fs::write(root.join("home/credentials.toml"), "token = \"secret\"").unwrap();
     std::fs::write(root.join("input.txt"), "task").unwrap();
     let out = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "probe_child", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "--ignored",
+            "probe_child",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(PROBE_ENV, &dir)
         .env(SECRET, "sk-secret")
         .output()
@@ -179,13 +187,15 @@ fn sandboxed_child_reads_its_inputs_only_writes_its_folder_and_has_no_environmen
     assert!(!root.join("outside.txt").exists());
 }
 
-/// Runs only inside the child: restarts itself with the kept variables (plus the probe's own),
-/// then reports what its initial environment holds.
+/// The child of the test below, never a test of its own (ignored): restarts itself with the
+/// kept variables (plus the probe's own), then reports what its initial environment holds.
 #[test]
+#[ignore = "a child process: run by a_restarted_process_has_no_secret_even_in_its_initial_environment"]
 fn restart_probe_child() {
-    if std::env::var_os(RESTART_ENV).is_none() {
-        return;
-    }
+    assert!(
+        std::env::var_os(RESTART_ENV).is_some(),
+        "run only by its parent test, with {RESTART_ENV} set"
+    );
     environment::restart_with_kept_env(&[RESTART_ENV]).expect("restart");
     let environ = std::fs::read("/proc/self/environ").unwrap();
     let text = String::from_utf8_lossy(&environ).replace('\0', "\n");
@@ -202,6 +212,7 @@ fn a_restarted_process_has_no_secret_even_in_its_initial_environment() {
     let out = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
+            "--ignored",
             "restart_probe_child",
             "--nocapture",
             "--test-threads=1",

@@ -4,8 +4,8 @@
 //! as forbidden, with a message that names it; the harmless forms next to them still pass. The
 //! same attacks as whole files (`tests/attacks/`) are also run with the validator off, where the
 //! sandbox must stop them (`sandbox_alone.rs`).
-use anybipe_candidates::Category;
 use anybipe_candidates::validate::validate;
+use anybipe_runfiles::round::Category;
 use std::path::Path;
 
 fn reserved(n: &str) -> bool {

@@ -1,8 +1,8 @@
 //! Property tests of the validator: it never panics, whatever the text; every well-formed
 //! candidate built from allowed pieces passes with its terms in order; any forbidden path spliced
 //! into a term is rejected at the line where it stands.
-use anybipe_candidates::Category;
 use anybipe_candidates::validate::validate;
+use anybipe_runfiles::round::Category;
 use proptest::prelude::*;
 
 fn reserved(n: &str) -> bool {

@@ -5,9 +5,10 @@
 //! accounted, an optional budget respected.
 use crate::config::LlmConfig;
 use crate::error::LlmError;
-use crate::ledger::{Ledger, Prices};
-use crate::provider::{self, Message, ParsedAnswer, Usage, WireRequest};
+use crate::ledger::Prices;
+use crate::provider::{self, Message, ParsedAnswer, WireRequest};
 use anybipe_candidates::pipeline::parallel_map;
+use anybipe_runfiles::ledger::{LEDGER_FILE, Ledger, Usage};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -184,7 +185,7 @@ impl LlmClient {
         let mut ledger = self.ledger.lock().expect("no panics hold the lock");
         ledger.record(&self.prices, &self.cfg.model, usage, replayed);
         let json = serde_json::to_vec_pretty(&*ledger).expect("ledger serialises");
-        write_atomic(&self.dir.join(crate::ledger::LEDGER_FILE), &json)
+        write_atomic(&self.dir.join(LEDGER_FILE), &json)
     }
 
     /// One request for `n` answers (sample index `sample` keys the cache), replayed when cached.

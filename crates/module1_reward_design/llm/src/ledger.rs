@@ -1,7 +1,6 @@
 //! Token counts and cost, per request and per run, against an optional budget. Prices come from a
 //! TOML table users can edit (`prices.toml` is the built-in one).
 use crate::error::LlmError;
-use crate::provider::Usage;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -55,7 +54,7 @@ impl Prices {
     }
 }
 
-pub use anybipe_runfiles::ledger::{Entry, LEDGER_FILE, Ledger, PriceList};
+use anybipe_runfiles::ledger::{PriceList, Usage};
 
 impl PriceList for Prices {
     fn cost(&self, model: &str, usage: Usage) -> Option<f64> {
@@ -66,6 +65,7 @@ impl PriceList for Prices {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use anybipe_runfiles::ledger::Ledger;
 
     #[test]
     fn builtin_prices_cost_tokens_and_replays_are_free() {

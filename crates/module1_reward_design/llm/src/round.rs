@@ -7,9 +7,7 @@ use crate::client::LlmClient;
 use crate::designer::Designer;
 use crate::extract::extract;
 use crate::provider::{Message, Role};
-use anybipe_candidates::{
-    BatchOptions, CandidateError, CandidateInput, CandidateReport, Category, check_batch,
-};
+use anybipe_candidates::{BatchOptions, CandidateError, CandidateInput, check_batch};
 use anybipe_rewards::reflection::Reflection;
 use std::path::Path;
 
@@ -30,7 +28,7 @@ pub enum Source<'a> {
     },
 }
 
-pub use anybipe_runfiles::round::{ROUND_FILE, RoundReport};
+use anybipe_runfiles::round::{CandidateReport, Category, RoundReport};
 
 fn no_code_report(name: &str, dir: &Path, feedback: String) -> CandidateReport {
     CandidateReport {

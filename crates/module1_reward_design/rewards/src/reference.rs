@@ -41,6 +41,7 @@ reward_file!(
         orientation,
         stand_still,
         torque_limits,
+        dof_pos_limits,
         torques,
         dof_acc,
         action_rate,
@@ -280,6 +281,21 @@ mod tests {
             (get(&out, "feet_distance") + 8.0).abs() < 1e-4,
             "{}",
             get(&out, "feet_distance")
+        );
+        // A hip abduction inside 90 % of its range costs nothing; held 0.05 rad past its stop
+        // (-0.4 of [-0.4, 0.8]) it costs 50 per rad past the soft limit at -0.34.
+        s.dof_pos_limits_lower = vec![-0.4; 6];
+        s.dof_pos_limits_upper = vec![0.8; 6];
+        s.dof_pos = vec![0.2; 6];
+        r.evaluate(&s, &mut out);
+        assert_eq!(get(&out, "dof_pos_limits"), 0.0);
+        s.dof_pos[0] = -0.45;
+        r.evaluate(&s, &mut out);
+        let want = -50.0 * (-0.34 - -0.45f32);
+        assert!(
+            (get(&out, "dof_pos_limits") - want).abs() < 1e-4,
+            "{} against {want}",
+            get(&out, "dof_pos_limits")
         );
     }
 

@@ -162,7 +162,7 @@ pub fn export_policy(
     obs_norm: &Normalizer,
     obs_names: &[String],
 ) -> Result<(), TrainError> {
-    use crate::onnx::{ActorExport, OnnxActivation, export_actor};
+    use anybipe_policy::{ActorExport, OnnxActivation, export_actor};
     let (mean, std) = obs_norm.mean_and_std();
     export_actor(
         path,

@@ -18,9 +18,9 @@ pub enum TrainError {
     #[error("reference policy {spec}: {message}")]
     Reference { spec: String, message: String },
     #[error(transparent)]
-    Onnx(#[from] crate::onnx::OnnxError),
+    Onnx(#[from] anybipe_policy::OnnxError),
     #[error(transparent)]
-    Tensorboard(#[from] crate::tensorboard::TbError),
+    Tensorboard(#[from] anybipe_tensorboard::writer::TbError),
     #[error(transparent)]
     RunFile(#[from] anybipe_runfiles::RunFileError),
     #[error("training diverged at iteration {iteration}: {what}")]

@@ -6,7 +6,6 @@ pub mod config;
 pub mod error;
 pub mod nn;
 pub mod normalizer;
-pub mod onnx;
 pub mod ppo;
 pub mod progress;
 pub mod reference;
@@ -14,8 +13,6 @@ pub mod stop;
 pub mod trainer;
 pub mod walk;
 
-/// The event files live in `anybipe-tensorboard` (the report reads them too); their old paths.
-pub use anybipe_tensorboard::{reader as tensorboard_read, writer as tensorboard};
 pub use config::TrainConfig;
 pub use error::TrainError;
 pub use trainer::{EarlyStop, IterationLog, Summary, TrainOptions, Trainer};

@@ -13,9 +13,9 @@ use std::process::Command;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use anybipe_policy::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
 use anybipe_sim::rng::Rng;
-use anybipe_train::onnx::{ActorExport, OnnxActivation, OnnxPolicy, export_actor};
-use anybipe_train::tensorboard::EventWriter;
+use anybipe_tensorboard::writer::EventWriter;
 
 /// Pinned packages (Python 3.11 wheels exist for all of them).
 const REQUIREMENTS: &[&str] = &["onnx==1.17.0", "tensorboard==2.18.0", "numpy>=1.26,<2.3"];

@@ -1,11 +1,16 @@
 //! Training runs on real MuJoCo: reproducibility, resume, export, reference policies, teacher term.
 mod common;
 
+use anybipe_policy::OnnxPolicy;
 use anybipe_sim::TaskConfig;
-use anybipe_train::onnx::OnnxPolicy;
+use anybipe_stages::ReferenceSpec;
 use anybipe_train::reference::{ReferencePolicy, from_spec};
-use anybipe_train::{TrainConfig, TrainError, TrainOptions, Trainer};
+use anybipe_train::{TrainConfig, TrainOptions, Trainer};
 use common::*;
+
+fn parse(spec: &str) -> ReferenceSpec {
+    spec.parse().unwrap_or_else(|e| panic!("{e}"))
+}
 
 #[test]
 fn one_thread_and_a_fixed_seed_reproduce_a_run_bit_for_bit() {
@@ -174,7 +179,7 @@ fn every_reference_kind_acts_on_the_batch() {
     let obs = env.output().obs.to_vec();
     for spec in &specs {
         let mut r: Box<dyn ReferencePolicy> =
-            from_spec(spec, &env, &cfg).unwrap_or_else(|e| panic!("{spec}: {e}"));
+            from_spec(&parse(spec), &env, &cfg).unwrap_or_else(|e| panic!("{spec}: {e}"));
         let mut out = vec![f32::NAN; 8 * 6];
         r.act(&env, &obs, &mut out).unwrap();
         assert!(out.iter().all(|x| x.is_finite()), "{spec}: {out:?}");
@@ -183,11 +188,11 @@ fn every_reference_kind_acts_on_the_batch() {
     let names: Vec<String> = env.layout().policy.iter().rev().cloned().collect();
     let mut cfg2 = cfg.clone();
     cfg2.obs_names = names.clone();
-    let mut r = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2).unwrap();
+    let mut r = from_spec(&ReferenceSpec::Onnx(foreign.clone()), &env, &cfg2).unwrap();
     let mut reversed_out = vec![0.0; 48];
     r.act(&env, &obs, &mut reversed_out).unwrap();
     let mut plain_out = vec![0.0; 48];
-    from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg)
+    from_spec(&ReferenceSpec::Onnx(foreign.clone()), &env, &cfg)
         .unwrap()
         .act(&env, &obs, &mut plain_out)
         .unwrap();
@@ -197,13 +202,13 @@ fn every_reference_kind_acts_on_the_batch() {
     );
     // Unknown names and wrong sizes are refused with a message that names them.
     cfg2.obs_names[0] = "no_such_entry".into();
-    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2)
+    let err = from_spec(&ReferenceSpec::Onnx(foreign.clone()), &env, &cfg2)
         .err()
         .unwrap()
         .to_string();
     assert!(err.contains("no_such_entry"), "{err}");
     cfg2.obs_names.truncate(5);
-    let err = from_spec(&format!("onnx:{}", foreign.display()), &env, &cfg2)
+    let err = from_spec(&ReferenceSpec::Onnx(foreign.clone()), &env, &cfg2)
         .err()
         .unwrap()
         .to_string();
@@ -211,17 +216,14 @@ fn every_reference_kind_acts_on_the_batch() {
         err.contains("30 entries") && err.contains("5 observation names"),
         "{err}"
     );
-    assert!(matches!(
-        from_spec("mpc", &env, &cfg),
-        Err(TrainError::Reference { .. })
-    ));
+    assert!("mpc".parse::<ReferenceSpec>().is_err());
 }
 
 #[test]
 fn the_pd_balance_controller_steps_toward_the_fall() {
     let mut env = small_env("");
     let cfg = TrainConfig::default().reference;
-    let mut pd = from_spec("pd", &env, &cfg).unwrap();
+    let mut pd = from_spec(&ReferenceSpec::Pd, &env, &cfg).unwrap();
     // Let the robot topple a little under zero actions, then compare the hip command with the pitch.
     for _ in 0..10 {
         env.step(&[0.0; 48]);
@@ -263,7 +265,12 @@ fn the_teacher_term_pulls_the_policy_to_the_reference() {
     // Distance of the mean action to the sine gait's action on the same observations.
     let env = small_env("");
     let obs = env.output().obs.to_vec();
-    let mut sine = from_spec("sine", &env, &TrainConfig::default().reference).unwrap();
+    let mut sine = from_spec(
+        &ReferenceSpec::Sine,
+        &env,
+        &TrainConfig::default().reference,
+    )
+    .unwrap();
     let mut target = vec![0.0; 48];
     sine.act(&env, &obs, &mut target).unwrap();
     let dist = |t: &Trainer| {

@@ -19,13 +19,14 @@
 //! [twin] and [safety] SA uses defaults to `tasks/pointfoot_flat.toml`).
 use anybipe_eval::config::{Segment, Solver, TwinConfig};
 use anybipe_eval::homomorphic::joint_map;
-use anybipe_eval::safety::{Light, assess};
+use anybipe_eval::safety::assess;
 use anybipe_eval::twin::Twin;
 use anybipe_eval::{Log, SafetyConfig};
+use anybipe_policy::{OnnxPolicy, export_linear};
+use anybipe_runfiles::evaluation::Light;
 use anybipe_sim::rng::Rng;
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
 use anybipe_train::checkpoint::Checkpoint;
-use anybipe_train::onnx::{OnnxPolicy, export_linear};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

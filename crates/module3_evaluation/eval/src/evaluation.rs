@@ -13,8 +13,8 @@ use anybipe_rewards::reflection::Reflection;
 use anybipe_sim::{RewardFn, RobotConfig, RobotModel, TaskConfig, Terrain};
 use std::path::{Path, PathBuf};
 
-pub use anybipe_runfiles::evaluation::{
-    EVALUATION_FILE, Evaluation, FEEDBACK_FILE, Gait, TABLE_FILE, WALKING_TRACKING, WorldResult,
+use anybipe_runfiles::evaluation::{
+    EVALUATION_FILE, Evaluation, FEEDBACK_FILE, TABLE_FILE, WorldResult,
 };
 
 /// What to evaluate.
@@ -247,7 +247,7 @@ impl EvaluationFiles for Evaluation {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use anybipe_runfiles::evaluation::{Gait, WALKING_TRACKING};
 
     fn gait(forward: f64, fell: bool) -> Gait {
         Gait {

@@ -1,8 +1,7 @@
 //! The evaluation part of the next feedback prompt (the paper's COMPILE): per-term gaps between
 //! training, the twin and reality, the terms that could not be measured and why, and every SA
 //! check that failed with how often, how far and when. Plain text the LLM reads as is.
-use crate::evaluation::Evaluation;
-use crate::safety::Status;
+use anybipe_runfiles::evaluation::{Evaluation, Status};
 
 /// Relative gap of `b` against `a`, as a signed percentage of |a| (None when a is ~0).
 fn gap(a: f64, b: f64) -> Option<f64> {

@@ -30,7 +30,7 @@ pub fn monitor_reads() -> TermReads {
     ])
 }
 
-pub use anybipe_runfiles::evaluation::{Figure, Measured, WorldEstimate};
+use anybipe_runfiles::evaluation::{Figure, Measured, WorldEstimate};
 
 /// What F needs besides the log.
 pub struct Context<'a> {

@@ -19,9 +19,8 @@ pub mod twin;
 
 pub use config::{SafetyConfig, TwinConfig};
 pub use error::EvalError;
-pub use evaluation::{Evaluation, EvaluationFiles, Gait, Request, WALKING_TRACKING, evaluate};
+pub use evaluation::{EvaluationFiles, Request, evaluate};
 pub use mapping::{Mapping, Source};
-pub use safety::{Light, Verdict};
 pub use tracker::{
     Event, EventKind, Imu, Log, LogError, Meta, PolicyRecord, SCHEMA_VERSION, SimTruth, StepRecord,
     TrackerWriter,

@@ -9,7 +9,7 @@ use crate::tracker::Log;
 use anybipe_sim::RobotModel;
 use std::path::Path;
 
-pub use anybipe_runfiles::evaluation::{Check, Level, Light, Status, Verdict};
+use anybipe_runfiles::evaluation::{Check, Level, Light, Status, Verdict};
 
 /// Counts the steps where `value > threshold`, with the worst value and the first time.
 struct Count {

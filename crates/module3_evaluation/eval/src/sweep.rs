@@ -3,10 +3,11 @@
 //! with all of them. Each run goes through F and SA like any twin run.
 use crate::config::{JointOrder, Solver, TwinConfig};
 use crate::error::EvalError;
-use crate::evaluation::{Assessor, WorldResult};
+use crate::evaluation::Assessor;
 use crate::homomorphic::TermReads;
 use crate::twin::Twin;
 use anybipe_policy::OnnxPolicy;
+use anybipe_runfiles::evaluation::WorldResult;
 use anybipe_sim::{RewardFn, RobotConfig, TaskConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

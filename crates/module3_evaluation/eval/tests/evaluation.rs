@@ -1,10 +1,10 @@
 //! The twin, F and SA end to end on real MuJoCo worlds and real files: ONNX policies exported with
 //! our exporter, twin logs read back, hand-written "robot" logs, and bad input refused by name.
 use anybipe_eval::config::SafetyConfig;
-use anybipe_eval::evaluation::{Evaluation, EvaluationFiles, Request, evaluate};
+use anybipe_eval::evaluation::{EvaluationFiles, Request, evaluate};
 use anybipe_eval::homomorphic::{Context, FLIGHT_FIGURE, TermReads, estimate, monitor_reads};
 use anybipe_eval::mapping::Mapping;
-use anybipe_eval::safety::{Level, Light, Status, assess};
+use anybipe_eval::safety::assess;
 use anybipe_eval::twin::Twin;
 use anybipe_eval::{
     EvalError, Event, EventKind, Imu, Log, Meta, SCHEMA_VERSION, SimTruth, StepRecord,
@@ -12,6 +12,7 @@ use anybipe_eval::{
 };
 use anybipe_policy::{OnnxPolicy, export_linear};
 use anybipe_rewards::reference;
+use anybipe_runfiles::evaluation::{Evaluation, Level, Light, Status};
 use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,6 @@
 //! Gathers what the report shows from a run folder.
 use crate::config::RunConfig;
-use crate::costs::{Costs, StageCost};
+use crate::costs::{Costs, JobKind, StageCost};
 use crate::manifest::{
     CONFIG_FILE, CandidateRecord, DESIGN_DIR, EVAL_DIR, MANIFEST_FILE, Manifest, REFERENCE_DIR,
     TRAIN_DIR, iteration_dir,
@@ -66,7 +66,7 @@ impl IterationRow {
 pub struct StageRow {
     /// `reference`, or `iteration <i>`.
     pub scope: String,
-    pub stage: String,
+    pub stage: JobKind,
     pub jobs: usize,
     /// Elapsed (parallel jobs once) and summed job time (s).
     pub elapsed_s: f64,
@@ -406,7 +406,7 @@ impl ReportData {
             reference_curve: curve(&reference),
             stages,
             total_elapsed_s: costs.elapsed(|_| true),
-            training_elapsed_s: costs.elapsed(|j| j.stage == "train"),
+            training_elapsed_s: costs.elapsed(|j| j.stage == JobKind::Train),
             training_iterations,
             fixed_iterations,
             shown,
@@ -449,14 +449,7 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
     scopes.dedup();
     let mut rows = Vec::new();
     for scope in scopes {
-        for stage in [
-            "design",
-            crate::costs::QUEUE_STAGE,
-            "train",
-            "eval",
-            "render",
-            "deploy",
-        ] {
+        for stage in JobKind::ALL {
             // `None` is the reference's training, which belongs to no iteration.
             let keep = |j: &StageCost| j.iteration == scope && j.stage == stage;
             let jobs = costs.jobs.iter().filter(|j| keep(j)).count();
@@ -465,7 +458,7 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
             }
             rows.push(StageRow {
                 scope: scope.map_or("reference".into(), |i| format!("iteration {i}")),
-                stage: stage.into(),
+                stage,
                 jobs,
                 elapsed_s: costs.elapsed(keep),
                 job_s: costs.total(keep),

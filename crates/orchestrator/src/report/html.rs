@@ -272,7 +272,7 @@ pub fn render_html(d: &ReportData) -> String {
         h.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{:.1}</td><td class=\"num\">{:.1}</td></tr>",
             escape(&r.scope),
-            escape(&r.stage),
+            escape(r.stage.name()),
             r.jobs,
             r.elapsed_s,
             r.job_s

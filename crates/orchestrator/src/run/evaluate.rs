@@ -1,10 +1,11 @@
 //! Module 3 in the loop: the twin evaluation and SA of a selected candidate, and only for one
 //! that passed SA in the twin, its real-robot logs (the deployment hook's and the user's).
 use super::{Runner, Watched, iteration_dir, read_json, s};
+use crate::costs::JobKind;
 use crate::scheduler::Job;
 use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation, Light};
 use anybipe_runfiles::video::{TWIN_VIDEO_FILE, info_path};
-use anybipe_stages::{EvalArgs, RenderArgs, Stage};
+use anybipe_stages::{EvalArgs, RenderArgs, RewardSpec, Stage};
 use std::path::{Path, PathBuf};
 
 /// What the evaluation stage found for one candidate.
@@ -42,18 +43,14 @@ impl Runner<'_> {
     ) -> (Vec<PathBuf>, Option<String>) {
         let mut found = Vec::new();
         let mut problem = None;
-        if !self.cfg.deploy_hook.is_empty() {
+        if let Some(hook) = self.cfg.deploy_hook.clone() {
             let log = eval.join("reality").join("deploy.mcap");
             if !log.exists() {
                 (self.observer).event(&format!(
                     "iteration {i}: deployment hook for {name} (passed SA in the twin)"
                 ));
-                let mut job = self.job_with_args(
-                    &format!("deploy_{name}"),
-                    vec!["-c".into(), self.cfg.deploy_hook.clone()],
-                    1,
-                    logs,
-                );
+                let mut job =
+                    self.job_with_args(&format!("deploy_{name}"), vec!["-c".into(), hook], 1, logs);
                 job.program = PathBuf::from("/bin/sh");
                 // The user's own command: it gets the user's environment (ROS, robot set-up).
                 job.inherit_env = true;
@@ -68,7 +65,7 @@ impl Runner<'_> {
                 ];
                 let _ = std::fs::create_dir_all(eval.join("reality"));
                 let (outcome, stderr) =
-                    self.run_one(job, Watched::stage(Some(i), "deploy", Some(name)));
+                    self.run_one(job, Watched::stage(Some(i), JobKind::Deploy, Some(name)));
                 if !outcome.is_success() {
                     problem = Some(format!(
                         "deployment hook {} (log: {})",
@@ -86,8 +83,8 @@ impl Runner<'_> {
                 found.push(log);
             }
         }
-        if !self.cfg.reality_logs.is_empty() {
-            let dir = iteration_dir(Path::new(&self.cfg.reality_logs), i).join(name);
+        if let Some(reality) = &self.cfg.reality_logs {
+            let dir = iteration_dir(reality, i).join(name);
             let mut in_dir: Vec<PathBuf> = std::fs::read_dir(&dir)
                 .into_iter()
                 .flatten()
@@ -105,7 +102,7 @@ impl Runner<'_> {
         &self,
         job: &str,
         policy: &Path,
-        reward: &Path,
+        reward: RewardSpec,
         out: &Path,
         logs: &[PathBuf],
         log_dir: &Path,
@@ -113,7 +110,7 @@ impl Runner<'_> {
         let mut a = EvalArgs::new(
             Some(policy.to_path_buf()),
             self.task.clone(),
-            s(reward),
+            reward,
             out.to_path_buf(),
         );
         a.logs = logs.to_vec();
@@ -169,16 +166,10 @@ impl Runner<'_> {
             Some(video.to_path_buf()),
         );
         let job = self.job(job, &Stage::Render(args), 1, logs);
-        let (outcome, stderr) = self.run_one(job, Watched::stage(i, "render", Some(name)));
+        let (outcome, stderr) = self.run_one(job, Watched::stage(i, JobKind::Render, Some(name)));
         if !outcome.is_success() {
             let why = std::fs::read_to_string(&stderr)
-                .ok()
-                .and_then(|t| {
-                    t.lines()
-                        .rev()
-                        .find(|l| !l.trim().is_empty())
-                        .map(str::to_string)
-                })
+                .map(|t| root_cause(&t))
                 .unwrap_or_default();
             (self.observer).event(&format!(
                 "no video of {}: the render job {} {why} (log: {})",
@@ -203,8 +194,10 @@ impl Runner<'_> {
         let file = e.join(EVALUATION_FILE);
         if !file.exists() && policy.exists() {
             (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
-            let job = self.eval_job(&format!("eval_{name}"), policy, reward, e, &[], logs);
-            let (outcome, _) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            let r = RewardSpec::File(reward.to_path_buf());
+            let job = self.eval_job(&format!("eval_{name}"), policy, r, e, &[], logs);
+            let (outcome, _) =
+                self.run_one(job, Watched::stage(Some(i), JobKind::Eval, Some(name)));
             if !outcome.is_success() {
                 return Evaluated {
                     error: Some(format!("evaluation failed: {}", outcome.describe())),
@@ -232,8 +225,10 @@ impl Runner<'_> {
                 "iteration {i}: reality evaluation of {name} ({} logs)",
                 found.len()
             ));
-            let job = self.eval_job(&format!("reality_{name}"), policy, reward, e, &found, logs);
-            let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "eval", Some(name)));
+            let r = RewardSpec::File(reward.to_path_buf());
+            let job = self.eval_job(&format!("reality_{name}"), policy, r, e, &found, logs);
+            let (outcome, log) =
+                self.run_one(job, Watched::stage(Some(i), JobKind::Eval, Some(name)));
             if !outcome.is_success() {
                 problem = Some(format!(
                     "reality evaluation {} (log: {})",
@@ -250,5 +245,32 @@ impl Runner<'_> {
             ),
             _ => Evaluated::light(twin_light, problem),
         }
+    }
+}
+
+/// The root cause in a stage's stderr: the last line of the error before any backtrace (a
+/// process run with `RUST_BACKTRACE` ends its stderr with one, whose last line says nothing).
+fn root_cause(stderr: &str) -> String {
+    let error = stderr.split("\nStack backtrace:").next().unwrap_or(stderr);
+    error
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or_default()
+        .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_root_cause_is_the_errors_last_line_not_the_backtraces() {
+        let stderr = "Error: rendering a.mcap\n\nCaused by:\n    `ffmpeg` was not found: install ffmpeg\n\nStack backtrace:\n   0: main\n  20: _start\n";
+        assert_eq!(
+            super::root_cause(stderr),
+            "`ffmpeg` was not found: install ffmpeg"
+        );
+        assert_eq!(super::root_cause("Error: no model\n"), "Error: no model");
+        assert_eq!(super::root_cause(""), "");
     }
 }

@@ -1,7 +1,7 @@
 //! The loop's jobs: a stage as a job of the scheduler, waiting for jobs while the live view is
 //! drawn, and the cost of every job that ended.
 use super::{Runner, Watched};
-use crate::costs::{QUEUE_STAGE, StageCost};
+use crate::costs::{JobKind, StageCost};
 use crate::live::{JobView, LiveView, training_eta};
 use crate::scheduler::{Done, Job, Outcome, Wait};
 use anybipe_stages::Stage;
@@ -56,7 +56,7 @@ impl Runner<'_> {
                         if !done.queued.is_zero() {
                             self.costs.jobs.push(StageCost {
                                 iteration: w.iteration,
-                                stage: QUEUE_STAGE.to_string(),
+                                stage: JobKind::Queue,
                                 candidate: w.candidate.clone(),
                                 target: w.target,
                                 start_unix: start - done.queued.as_secs_f64(),
@@ -66,7 +66,7 @@ impl Runner<'_> {
                         }
                         self.costs.jobs.push(StageCost {
                             iteration: w.iteration,
-                            stage: w.stage.to_string(),
+                            stage: w.stage,
                             candidate: w.candidate,
                             target: w.target,
                             start_unix: start,
@@ -94,7 +94,7 @@ impl Runner<'_> {
             iteration = w.iteration;
             jobs.push(JobView {
                 name: w.candidate.clone().unwrap_or_else(|| name.clone()),
-                stage: w.stage.to_string(),
+                stage: w.stage,
                 elapsed_s: elapsed.as_secs_f64(),
                 target: w.target,
                 progress: w.dir.as_deref().and_then(anybipe_runfiles::Progress::read),
@@ -103,7 +103,7 @@ impl Runner<'_> {
         let queued_iterations: usize = self
             .watched
             .iter()
-            .filter(|(n, w)| w.stage == "train" && !running.iter().any(|(r, _)| r == *n))
+            .filter(|(n, w)| w.stage == JobKind::Train && !running.iter().any(|(r, _)| r == *n))
             .map(|(_, w)| w.target.unwrap_or(0).saturating_sub(w.from))
             .sum();
         let view = LiveView {

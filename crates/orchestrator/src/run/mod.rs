@@ -10,20 +10,20 @@ mod jobs;
 mod reference;
 
 use crate::config::{LoopConfig, SupervisorKind};
-use crate::costs::Costs;
+use crate::costs::{Costs, JobKind};
 use crate::live::Observer;
 use crate::manifest::{
     BEST_DIR, BEST_REWARD_FILE, Best, CandidateRecord, DESIGN_DIR, EVAL_DIR, IterationRecord,
     LOGS_DIR, MANIFEST_FILE, Manifest, REFERENCE_DIR, TRAIN_DIR, Training, iteration_dir,
 };
 use crate::scheduler::Scheduler;
-use crate::supervisor::{self, Decision, Divergence, Progress, Supervision};
+use crate::training_supervisor::{self as supervisor, Decision, Divergence, Progress, Supervision};
 use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation, FEEDBACK_FILE, Light};
 use anybipe_runfiles::round::{ROUND_FILE, RoundReport, SOURCE_FILE};
 use anybipe_runfiles::{
     POLICY_FILE, SELECTION_FILE, Selection, TRAINING_FAILURES_FILE, TrainingFailure,
 };
-use anybipe_stages::{DesignArgs, Stage, TrainArgs};
+use anybipe_stages::{DesignArgs, ReferenceSpec, RewardSpec, Stage, TrainArgs};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -106,8 +106,7 @@ pub struct Runner<'a> {
 #[derive(Debug, Clone, PartialEq)]
 struct Watched {
     iteration: Option<usize>,
-    /// `design`, `train`, `eval` or `deploy`.
-    stage: &'static str,
+    stage: JobKind,
     candidate: Option<String>,
     /// For trainings: the folder (its `progress.json`), where it starts and the target.
     dir: Option<PathBuf>,
@@ -117,7 +116,7 @@ struct Watched {
 
 impl Watched {
     /// A job that is not a training.
-    fn stage(iteration: Option<usize>, stage: &'static str, candidate: Option<&str>) -> Self {
+    fn stage(iteration: Option<usize>, stage: JobKind, candidate: Option<&str>) -> Self {
         Self {
             iteration,
             stage,
@@ -173,18 +172,18 @@ impl<'a> Runner<'a> {
     /// a checkpoint that is there, pulled by `pi_ref` (a `--reference` spec) when there is one.
     fn train_stage(
         &self,
-        reward: &str,
+        reward: RewardSpec,
         out: &Path,
         target: usize,
-        pi_ref: Option<&str>,
+        pi_ref: Option<&ReferenceSpec>,
         threads: usize,
     ) -> Stage {
-        let mut a = TrainArgs::new(self.task.clone(), reward.to_string(), out.to_path_buf());
+        let mut a = TrainArgs::new(self.task.clone(), reward, out.to_path_buf());
         a.iterations = Some(target);
         a.threads = Some(threads.max(1));
         a.envs = (self.cfg.envs > 0).then_some(self.cfg.envs);
         a.resume = anybipe_runfiles::checkpoints::latest_checkpoint(out).is_some();
-        a.reference = pi_ref.map(str::to_string);
+        a.reference = pi_ref.cloned();
         Stage::Train(a)
     }
 
@@ -194,7 +193,7 @@ impl<'a> Runner<'a> {
         self.costs = Costs::load(&self.out);
         let mut st = LoopState {
             manifest: Manifest::default(),
-            pi_ref: (!self.cfg.reference.is_empty()).then(|| self.cfg.reference.clone()),
+            pi_ref: self.cfg.reference.clone(),
             previous: None,
             failures_file: None,
             reference_feedback: None,
@@ -202,9 +201,9 @@ impl<'a> Runner<'a> {
             best_walks: false,
         };
         if self.cfg.reference_first {
-            let (record, eval) = self.reference_stage(st.pi_ref.as_deref())?;
+            let (record, eval) = self.reference_stage(st.pi_ref.as_ref())?;
             let dir = self.out.join(REFERENCE_DIR);
-            st.pi_ref = Some(format!("onnx:{}", s(&dir.join(POLICY_FILE))));
+            st.pi_ref = Some(ReferenceSpec::Onnx(dir.join(POLICY_FILE)));
             st.teacher_walks = record.gait.is_some_and(|g| g.walks());
             st.reference_feedback = Some((dir, eval));
             st.manifest.reference = Some(record);
@@ -254,7 +253,7 @@ impl<'a> Runner<'a> {
             &dir,
             &sources,
             &mut records,
-            st.pi_ref.as_deref(),
+            st.pi_ref.as_ref(),
             smoothness,
         )?;
         st.failures_file = Self::record_failures(&dir, &records)?;
@@ -342,7 +341,7 @@ impl<'a> Runner<'a> {
             let mut job = self.job("design", &Stage::Design(a), threads, &dir.join(LOGS_DIR));
             // The design stage alone talks to the LLM: it alone gets the key.
             job.pass_env = anybipe_stages::env::design_env_vars(&self.task);
-            let (outcome, log) = self.run_one(job, Watched::stage(Some(i), "design", None));
+            let (outcome, log) = self.run_one(job, Watched::stage(Some(i), JobKind::Design, None));
             if !outcome.is_success() {
                 return Err(RunError::Stage {
                     iteration: i,
@@ -381,7 +380,7 @@ impl<'a> Runner<'a> {
         dir: &Path,
         sources: &BTreeMap<String, PathBuf>,
         records: &mut BTreeMap<String, CandidateRecord>,
-        pi_ref: Option<&str>,
+        pi_ref: Option<&ReferenceSpec>,
         smoothness: Option<f32>,
     ) -> Result<(), RunError> {
         let logs = dir.join(LOGS_DIR);
@@ -412,7 +411,8 @@ impl<'a> Runner<'a> {
                     continue;
                 }
                 let threads = self.cfg.threads_per_job;
-                let mut stage = self.train_stage(&s(&sources[name]), &t, target, pi_ref, threads);
+                let reward = RewardSpec::File(sources[name].clone());
+                let mut stage = self.train_stage(reward, &t, target, pi_ref, threads);
                 if let Stage::Train(a) = &mut stage {
                     a.smoothness = smoothness;
                 }
@@ -422,7 +422,7 @@ impl<'a> Runner<'a> {
                     dir: Some(t.clone()),
                     from,
                     target: Some(target),
-                    ..Watched::stage(Some(i), "train", Some(name))
+                    ..Watched::stage(Some(i), JobKind::Train, Some(name))
                 };
                 self.submit(job, what);
             }
@@ -524,7 +524,7 @@ impl<'a> Runner<'a> {
         let policy = dir.join(TRAIN_DIR).join(name).join(POLICY_FILE);
         let walks = record.gait.is_some_and(|g| g.walks());
         if walks || !st.teacher_walks {
-            st.pi_ref = Some(format!("onnx:{}", s(&policy)));
+            st.pi_ref = Some(ReferenceSpec::Onnx(policy.clone()));
             st.teacher_walks = walks;
         }
         if walks || !st.best_walks {
@@ -567,7 +567,7 @@ struct LoopState {
     manifest: Manifest,
     /// The teacher as an `anybipe train --reference` spec: the user's `[loop] reference` until
     /// a policy of this run replaces it.
-    pi_ref: Option<String>,
+    pi_ref: Option<ReferenceSpec>,
     /// (design dir, best name, its training dir, its evaluation dir) of the last iteration.
     previous: Option<(PathBuf, String, PathBuf, PathBuf)>,
     /// Its training failures (`training_failures.json`), fed back with them.

@@ -1,10 +1,11 @@
 //! R_ref first: the robot's human-engineered reward trained alone until its policy walks in the
 //! twin, evaluated there as the first iteration's teacher and the report's baseline.
 use super::{RunError, Runner, Watched, read_json, selection, trained_to};
+use crate::costs::JobKind;
 use crate::manifest::{CandidateRecord, LOGS_DIR, REFERENCE_DIR, Training};
 use anybipe_runfiles::evaluation::{EVALUATION_FILE, Evaluation};
 use anybipe_runfiles::{POLICY_FILE, WALKED_FILE};
-use anybipe_stages::Stage;
+use anybipe_stages::{ReferenceSpec, RewardSpec, Stage};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -18,7 +19,7 @@ impl Runner<'_> {
     /// once it does. Returns its record and its evaluation's folder (`reference/eval_<iteration>`).
     pub(super) fn reference_stage(
         &mut self,
-        pi_ref: Option<&str>,
+        pi_ref: Option<&ReferenceSpec>,
     ) -> Result<(CandidateRecord, PathBuf), RunError> {
         let dir = self.out.join(REFERENCE_DIR);
         let length = self.cfg.reference_target();
@@ -39,12 +40,12 @@ impl Runner<'_> {
             let job = self.eval_job(
                 &format!("eval_reference_{target}"),
                 &dir.join(POLICY_FILE),
-                Path::new("reference"),
+                RewardSpec::Reference,
                 &eval,
                 &[],
                 &self.out.join(LOGS_DIR),
             );
-            let what = Watched::stage(None, "eval", Some("reference"));
+            let what = Watched::stage(None, JobKind::Eval, Some("reference"));
             let (outcome, _) = self.run_one(job, what);
             if !outcome.is_success() {
                 error = Some(format!("evaluation failed: {}", outcome.describe()));
@@ -84,7 +85,7 @@ impl Runner<'_> {
         &mut self,
         dir: &Path,
         target: usize,
-        pi_ref: Option<&str>,
+        pi_ref: Option<&ReferenceSpec>,
         check_every: Option<usize>,
     ) -> Result<(), RunError> {
         let from = trained_to(dir);
@@ -102,7 +103,7 @@ impl Runner<'_> {
             0 => self.scheduler.capacity().max(1),
             n => n,
         };
-        let mut stage = self.train_stage("reference", dir, target, pi_ref, threads);
+        let mut stage = self.train_stage(RewardSpec::Reference, dir, target, pi_ref, threads);
         if let (Stage::Train(a), Some(n)) = (&mut stage, check_every) {
             a.until_walks = true;
             a.walk_check_every = Some(n);
@@ -111,7 +112,7 @@ impl Runner<'_> {
             dir: Some(dir.to_path_buf()),
             from,
             target: Some(target),
-            ..Watched::stage(None, "train", Some("reference"))
+            ..Watched::stage(None, JobKind::Train, Some("reference"))
         };
         // One log per stretch: `train_reference`, then `train_reference_to_<target>`.
         let name = match from {

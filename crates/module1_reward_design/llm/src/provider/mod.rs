@@ -46,7 +46,7 @@ pub struct ParsedAnswer {
     pub truncated: bool,
 }
 
-pub use anybipe_runfiles::ledger::Usage;
+use anybipe_runfiles::ledger::Usage;
 
 /// A response body, understood.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -5,8 +5,8 @@ use crate::checkpoint::Checkpoint;
 use crate::error::TrainError;
 use crate::nn::Par;
 use crate::normalizer::Normalizer;
-use crate::onnx::OnnxPolicy;
 use crate::ppo::ActorCritic;
+use anybipe_policy::OnnxPolicy;
 use anybipe_sim::LocomotionEnv;
 use std::path::Path;
 

@@ -65,7 +65,8 @@ pub fn train_on(
 ) -> (Trainer, anybipe_train::Summary) {
     let spec = reference.map(str::to_string);
     let build = move |env: &LocomotionEnv, cfg: &TrainConfig| {
-        from_spec(spec.as_deref().unwrap(), env, &cfg.reference)
+        let spec: anybipe_stages::ReferenceSpec = spec.as_deref().unwrap().parse().unwrap();
+        from_spec(&spec, env, &cfg.reference)
     };
     let opts = TrainOptions {
         out_dir: dir.to_path_buf(),
