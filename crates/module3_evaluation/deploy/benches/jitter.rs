@@ -2,7 +2,8 @@
 //! each step's planned start (median, p99, max), missed deadlines, and the policy's inference
 //! time as a share of the control period. `--robot sim` runs the fixture point-foot policy in the
 //! twin's world; `unitree` runs an h1 actor of rsl_rl's default size (512-256-128, small weights:
-//! it holds the default pose) against the stand-in robot over DDS on loopback.
+//! it holds the default pose) against the stand-in robot on Unitree's Python SDK over DDS on
+//! loopback.
 //!
 //! `cargo bench -p anybipe-deploy --bench jitter [-- SECONDS ROUNDS]` (default 10 s, 3 rounds).
 #[path = "../tests/common/mod.rs"]
@@ -107,8 +108,14 @@ fn main() {
         );
         rows[0].1.push(r);
         let domain = 48;
-        let standin =
-            standin::StandIn::start("robots/h1/robot.toml", domain, seconds + 60.0, &[], &dir);
+        let standin = standin::StandIn::start(
+            standin::Impl::Python,
+            "robots/h1/robot.toml",
+            domain,
+            seconds + 60.0,
+            &[],
+            &dir,
+        );
         let joints: Vec<String> = h1.model.joints.iter().map(|j| j.name.clone()).collect();
         let (ucfg, slots, modes) =
             UnitreeConfig::from_robot(&h1.robot_cfg.path, h1.robot_cfg.unitree.as_ref(), &joints)

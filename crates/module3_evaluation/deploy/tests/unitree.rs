@@ -1,11 +1,14 @@
-//! `--robot unitree` against a stand-in robot on Unitree's own Python SDK (CycloneDDS) and
-//! MuJoCo (`scripts/unitree_standin.py`), over DDS on loopback: both message families, the CRC
-//! the robot checks, a robot that goes silent, two robots on one domain, a NaN policy, a soft
-//! limit and the ramp. Each test has its own DDS domain. The stand-in's Python is set up by
-//! `scripts/setup-unitree-standin.sh`; a test fails, never skips, when it cannot start.
+//! `--robot unitree` against the stand-in robots over DDS on loopback: both message families, the
+//! CRC the robot checks, a robot that goes silent, two robots on one domain, a NaN policy, a soft
+//! limit and the ramp. Every scenario runs against both stand-ins (`common::standin::Impl`): the
+//! one on Unitree's own Python SDK (CycloneDDS 11) and MuJoCo (`scripts/unitree_standin.py`,
+//! module `unitree_python_sdk`), and the C one on CycloneDDS 0.10.2, the DDS the robots run
+//! (`scripts/cyclonedds_standin/`, module `unitree_cyclonedds_0_10`). Each test has its own DDS
+//! domain. The stand-ins are set up by `scripts/setup-unitree-standin.sh` and
+//! `scripts/setup-cyclonedds-standin.sh`; a test fails, never skips, when one cannot start.
 mod common;
 
-use common::standin::StandIn;
+use common::standin::{Impl, StandIn};
 use common::{Setup, setup};
 
 use anybipe_deploy::unitree::dds::Link;
@@ -72,12 +75,11 @@ fn run(
     )
 }
 
-#[test]
-fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
+fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping(which: Impl, domain: u16) {
     let s = setup("tasks/h1_flat.toml");
-    let dir = out("go");
-    let standin = StandIn::start("robots/h1/robot.toml", 41, 30.0, &[], &dir);
-    let mut r = robot(&s, 41);
+    let dir = out(&format!("go-{domain}"));
+    let standin = StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &dir);
+    let mut r = robot(&s, domain);
     let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 4.0, &dir);
     drop(r);
     assert_eq!(
@@ -111,12 +113,18 @@ fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
     assert!(w.estimate.steps > 150, "{}", w.estimate.steps);
 }
 
-#[test]
-fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
+fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode(which: Impl, domain: u16) {
     let s = setup("tasks/humanoid12_flat.toml");
-    let dir = out("hg");
-    let standin = StandIn::start("robots/humanoid12/robot.toml", 42, 30.0, &[], &dir);
-    let mut r = robot(&s, 42);
+    let dir = out(&format!("hg-{domain}"));
+    let standin = StandIn::start(
+        which,
+        "robots/humanoid12/robot.toml",
+        domain,
+        30.0,
+        &[],
+        &dir,
+    );
+    let mut r = robot(&s, domain);
     let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 3.0, &dir);
     drop(r);
     assert!(rep.fault.is_none(), "{:?}", rep.fault);
@@ -128,11 +136,10 @@ fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
     assert!(seen["modes"].as_array().unwrap().iter().all(|m| m == 1));
 }
 
-#[test]
-fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
-    let dir = out("crc");
-    let standin = StandIn::start("robots/h1/robot.toml", 43, 30.0, &[], &dir);
-    let mut link = Link::open(43, "lo", GO_LOW_STATE, GO_LOW_CMD).unwrap();
+fn the_stand_in_rejects_a_command_with_a_wrong_crc(which: Impl, domain: u16) {
+    let dir = out(&format!("crc-{domain}"));
+    let standin = StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &dir);
+    let mut link = Link::open(domain, "lo", GO_LOW_STATE, GO_LOW_CMD).unwrap();
     // Wait for the robot's state (discovery), then send commands whose CRC is off by one.
     for _ in 0..1500 {
         if link.newest().is_some() {
@@ -155,19 +162,19 @@ fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
     assert_eq!(seen["accepted"], 0, "{seen}");
 }
 
-#[test]
-fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
+fn a_robot_that_stops_publishing_is_damped_within_the_watchdog(which: Impl, domain: u16) {
     let s = setup("tasks/h1_flat.toml");
-    let dir = out("silent");
+    let dir = out(&format!("silent-{domain}"));
     // Silent from 6 s on: after discovery, the damping and the ramp.
     let standin = StandIn::start(
+        which,
         "robots/h1/robot.toml",
-        44,
+        domain,
         30.0,
         &["--silent-after", "6"],
         &dir,
     );
-    let mut r = robot(&s, 44);
+    let mut r = robot(&s, domain);
     let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 20.0, &dir);
     drop(r);
     match &rep.fault {
@@ -183,14 +190,18 @@ fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
     );
 }
 
-#[test]
-fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
+/// Three runs, on domains `domain`, `domain + 1` and `domain + 2`.
+fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot(
+    which: Impl,
+    domain: u16,
+) {
     let s = setup("tasks/h1_flat.toml");
     // Far from the default pose: the ramp's steps stay within ramp_max_step.
-    let dir = out("far");
+    let dir = out(&format!("far-{domain}"));
     let standin = StandIn::start(
+        which,
         "robots/h1/robot.toml",
-        45,
+        domain,
         30.0,
         &["--start-offset", "0.4"],
         &dir,
@@ -200,7 +211,7 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
         ramp_max_step: 0.01,
         ..quick()
     };
-    let mut r = robot(&s, 45);
+    let mut r = robot(&s, domain);
     let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &cfg, 3.0, &dir);
     drop(r);
     drop(standin);
@@ -210,13 +221,13 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
         rep.largest_ramp_step
     );
     // A policy that drives every joint to the top of its range past soft limits at half of it.
-    let dir = out("limit");
-    let standin = StandIn::start("robots/h1/robot.toml", 46, 30.0, &[], &dir);
+    let dir = out(&format!("limit-{domain}"));
+    let standin = StandIn::start(which, "robots/h1/robot.toml", domain + 1, 30.0, &[], &dir);
     let cfg = DeployConfig {
         soft_limit: 0.5,
         ..quick()
     };
-    let mut r = robot(&s, 46);
+    let mut r = robot(&s, domain + 1);
     let rep = run(&s, &linear(&s, &dir, 5.0), &mut r, &cfg, 6.0, &dir);
     drop(r);
     drop(standin);
@@ -227,9 +238,9 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
     );
     // A policy whose output is NaN: its normaliser divides by the smallest f32, so gravity's z
     // and the command's forward part become -inf and +inf and their sum NaN.
-    let dir = out("nan");
-    let standin = StandIn::start("robots/h1/robot.toml", 47, 30.0, &[], &dir);
-    let mut r = robot(&s, 47);
+    let dir = out(&format!("nan-{domain}"));
+    let standin = StandIn::start(which, "robots/h1/robot.toml", domain + 2, 30.0, &[], &dir);
+    let mut r = robot(&s, domain + 2);
     let policy = common::nan_policy(&s.task, &s.model, &dir);
     let rep = common::run(
         &s,
@@ -255,24 +266,26 @@ fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
 
 /// Two stand-ins on one domain, as when a second robot is switched on by mistake: every
 /// Unitree robot publishes `rt/lowstate` on domain 0.
-fn two_standins(domain: u16, dir: &Path) -> (StandIn, StandIn) {
+fn two_standins(which: Impl, domain: u16, dir: &Path) -> (StandIn, StandIn) {
     let (a, b) = (dir.join("a"), dir.join("b"));
     std::fs::create_dir_all(&a).unwrap();
     std::fs::create_dir_all(&b).unwrap();
     (
-        StandIn::start("robots/h1/robot.toml", domain, 30.0, &[], &a),
-        StandIn::start("robots/h1/robot.toml", domain, 30.0, &[], &b),
+        StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &a),
+        StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &b),
     )
 }
 
-#[test]
-fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
+fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers(
+    which: Impl,
+    domain: u16,
+) {
     let s = setup("tasks/h1_flat.toml");
-    let dir = out("two");
-    let (a, b) = two_standins(51, &dir);
-    // Both up and publishing before the deploy joins (their Python takes a moment to start).
+    let dir = out(&format!("two-{domain}"));
+    let (a, b) = two_standins(which, domain, &dir);
+    // Both up and publishing before the deploy joins (the Python ones take a moment to start).
     std::thread::sleep(Duration::from_secs(3));
-    let mut r = robot(&s, 51);
+    let mut r = robot(&s, domain);
     let opts = anybipe_deploy::DeployOptions {
         duration_s: 5.0,
         commands: anybipe_deploy::Commands::Schedule(s.twin.schedule_or([0.0; 3])),
@@ -304,18 +317,20 @@ fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers()
     }
 }
 
-#[test]
-fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
+fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
+    which: Impl,
+    domain: u16,
+) {
     let s = setup("tasks/h1_flat.toml");
-    let dir = out("second");
-    let first = StandIn::start("robots/h1/robot.toml", 52, 30.0, &[], &dir);
-    let mut r = robot(&s, 52);
+    let dir = out(&format!("second-{domain}"));
+    let first = StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &dir);
+    let mut r = robot(&s, domain);
     // The second one starts once the first is driven (discovery, damping, ramp: a few s).
     let late_dir = dir.join("late");
     std::fs::create_dir_all(&late_dir).unwrap();
     let late = std::thread::spawn(move || {
         std::thread::sleep(Duration::from_secs(5));
-        StandIn::start("robots/h1/robot.toml", 52, 30.0, &[], &late_dir)
+        StandIn::start(which, "robots/h1/robot.toml", domain, 30.0, &[], &late_dir)
     });
     let rep = run(&s, &linear(&s, &dir, 0.0), &mut r, &quick(), 20.0, &dir);
     drop(r);
@@ -345,4 +360,103 @@ fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
         "{:?}",
         log.events
     );
+}
+
+/// The scenarios against the stand-in on Unitree's own Python SDK (CycloneDDS 11) and MuJoCo.
+mod unitree_python_sdk {
+    use super::*;
+
+    #[test]
+    fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
+        super::h1_over_unitree_go_messages_runs_logs_and_ends_in_damping(Impl::Python, 41);
+    }
+
+    #[test]
+    fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
+        super::humanoid12_over_unitree_hg_messages_copies_the_machine_mode(Impl::Python, 42);
+    }
+
+    #[test]
+    fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
+        super::the_stand_in_rejects_a_command_with_a_wrong_crc(Impl::Python, 43);
+    }
+
+    #[test]
+    fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
+        super::a_robot_that_stops_publishing_is_damped_within_the_watchdog(Impl::Python, 44);
+    }
+
+    #[test]
+    fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
+        super::nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot(
+            Impl::Python,
+            45,
+        );
+    }
+
+    #[test]
+    fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
+        super::two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers(
+            Impl::Python,
+            51,
+        );
+    }
+
+    #[test]
+    fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
+        super::a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
+            Impl::Python,
+            52,
+        );
+    }
+}
+
+/// The same scenarios against the C stand-in on CycloneDDS 0.10.2, the DDS Unitree's SDK2 ships
+/// (two C stand-ins where a scenario has two robots).
+mod unitree_cyclonedds_0_10 {
+    use super::*;
+
+    #[test]
+    fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
+        super::h1_over_unitree_go_messages_runs_logs_and_ends_in_damping(Impl::Cyclone010, 61);
+    }
+
+    #[test]
+    fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
+        super::humanoid12_over_unitree_hg_messages_copies_the_machine_mode(Impl::Cyclone010, 62);
+    }
+
+    #[test]
+    fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
+        super::the_stand_in_rejects_a_command_with_a_wrong_crc(Impl::Cyclone010, 63);
+    }
+
+    #[test]
+    fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
+        super::a_robot_that_stops_publishing_is_damped_within_the_watchdog(Impl::Cyclone010, 64);
+    }
+
+    #[test]
+    fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
+        super::nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot(
+            Impl::Cyclone010,
+            65,
+        );
+    }
+
+    #[test]
+    fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
+        super::two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers(
+            Impl::Cyclone010,
+            71,
+        );
+    }
+
+    #[test]
+    fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
+        super::a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
+            Impl::Cyclone010,
+            72,
+        );
+    }
 }
