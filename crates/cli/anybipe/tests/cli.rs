@@ -122,9 +122,25 @@ fn bad_input_fails_with_a_message_that_names_it() {
         "--out",
         &tmp("bad_ref"),
     ]);
+    // Refused as the command line is parsed, naming the flag, the value and the forms.
     assert!(!o.status.success());
     assert!(
-        text(&o).contains("reference policy mpc:foo"),
+        text(&o).contains("'mpc:foo' for '--reference <REFERENCE>'")
+            && text(&o).contains("expected onnx:<file>, checkpoint:<file>, sine or pd"),
+        "{}",
+        text(&o)
+    );
+    let o = anybipe(&[
+        "train",
+        "--reward",
+        "reward.txt",
+        "--out",
+        &tmp("bad_reward"),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("'reward.txt' for '--reward <REWARD>'")
+            && text(&o).contains("`reference` or a reward source file (*.rs)"),
         "{}",
         text(&o)
     );
