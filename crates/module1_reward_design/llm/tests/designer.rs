@@ -87,6 +87,16 @@ fn candidates_validate_follow_guidance_and_repeat_with_the_seed() {
         }
         added += src.contains("from the library") as usize;
     }
+    // Library terms are added at random: over a few more seeds some candidate adds one.
+    for seed in 10..20 {
+        let more = Designer::new(seed, &references())
+            .propose(template, Some(&r), None, 8)
+            .unwrap();
+        added += more
+            .iter()
+            .filter(|s| s.contains("from the library"))
+            .count();
+    }
     assert!(added > 0, "some candidate adds a library term");
     // A second generation keeps the first one's scales as its starting point.
     let next = Designer::new(9, &references())
@@ -157,6 +167,18 @@ fn designer_candidates_compile() {
     }
 }
 
+/// `src` without its term `name` (the `pub fn` and the doc comment above it).
+fn without_term(src: &str, name: &str) -> String {
+    let start = src
+        .find(&format!("pub fn {name}("))
+        .expect("the term is there");
+    let cut = src[..start].rfind("\n\n").map_or(0, |i| i + 1);
+    let end = start + src[start..].find("\n}\n").expect("the term's end") + 3;
+    let out = format!("{}{}", &src[..cut], &src[end..]);
+    assert!(!out.contains(&format!("fn {name}(")), "{out}");
+    out
+}
+
 /// The evaluation part of a feedback prompt as `anybipe eval` writes it (abridged): the twin's
 /// figures and SA's failed checks.
 const EVALUATION: &str = "Mapped figures (measured (target)):
@@ -183,26 +205,43 @@ fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for()
     );
 
     let pointfoot = source_for_robot("pointfoot").unwrap();
+    // The point-foot reward has a DoF-limit term, which is scaled; without it, the library's is
+    // added.
+    for (reward, has_term) in [
+        (pointfoot.to_string(), true),
+        (without_term(pointfoot, "dof_pos_limits"), false),
+    ] {
+        let template = &Designer::new(7, &references())
+            .propose(&reward, None, None, 1)
+            .unwrap()[0];
+        let out = Designer::new(11, &references())
+            .propose(template, None, Some(&st), 6)
+            .unwrap();
+        for src in &out {
+            validate(src, &anybipe_rewards::monitor::is_reserved)
+                .unwrap_or_else(|e| panic!("{}\n{src}", e.feedback()));
+            let ratio = |term: &str| scale(src, term) / scale(template, term);
+            if has_term {
+                assert!(
+                    src.contains("SA's dof_limits check failed: dof_pos_limits scaled up x3"),
+                    "{src}"
+                );
+                assert!((ratio("dof_pos_limits") - 3.0).abs() < 1e-3, "{src}");
+            } else {
+                assert!(src.contains("fn dof_pos_limits_unscaled"), "{src}");
+                assert!(
+                    src.contains("SA's dof_limits check failed: added dof_pos_limits"),
+                    "{src}"
+                );
+            }
+            // The action-rate penalty is made three times stronger, tracking 1.5 times.
+            assert!((ratio("action_rate") - 3.0).abs() < 1e-3, "{src}");
+            assert!((ratio("tracking_lin_vel") - 1.5).abs() < 1e-3, "{src}");
+        }
+    }
     let template = &Designer::new(7, &references())
         .propose(pointfoot, None, None, 1)
         .unwrap()[0];
-    let out = Designer::new(11, &references())
-        .propose(template, None, Some(&st), 6)
-        .unwrap();
-    for src in &out {
-        validate(src, &anybipe_rewards::monitor::is_reserved)
-            .unwrap_or_else(|e| panic!("{}\n{src}", e.feedback()));
-        // No DoF-limit term in the point-foot reward: the library's is added.
-        assert!(src.contains("fn dof_pos_limits_unscaled"), "{src}");
-        assert!(
-            src.contains("SA's dof_limits check failed: added dof_pos_limits"),
-            "{src}"
-        );
-        // The action-rate penalty is made three times stronger, tracking 1.5 times.
-        let ratio = |term: &str| scale(src, term) / scale(template, term);
-        assert!((ratio("action_rate") - 3.0).abs() < 1e-3, "{src}");
-        assert!((ratio("tracking_lin_vel") - 1.5).abs() < 1e-3, "{src}");
-    }
     // Without an evaluation no candidate is steered.
     let free = Designer::new(11, &references())
         .propose(template, None, None, 6)
