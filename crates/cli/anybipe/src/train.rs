@@ -159,11 +159,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
     selection.check(&known)?;
     let env = LocomotionEnv::new(task, robot)
         .with_context(|| format!("building the environment of {}", path.display()))?;
-    let spec = args.reference.clone();
-    let build = move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| {
-        let spec = spec.as_ref().expect("built only when --reference is given");
-        from_spec(spec, env, &cfg.reference)
-    };
+    let build = args.reference.clone().map(|spec| {
+        move |env: &LocomotionEnv, cfg: &anybipe_train::TrainConfig| {
+            from_spec(&spec, env, &cfg.reference)
+        }
+    });
     let opts = TrainOptions {
         out_dir: args.out.clone(),
         resume: args.resume,
@@ -175,12 +175,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 .unwrap_or(anybipe_stages::WALK_CHECK_EVERY)
         }),
     };
-    let mut trainer = Trainer::new(
-        env,
-        reward,
-        args.reference.as_ref().map(|_| &build as _),
-        opts,
-    )?;
+    let mut trainer = Trainer::new(env, reward, build.as_ref().map(|b| b as _), opts)?;
     if args.until_walks {
         let task = std::path::absolute(&path).unwrap_or_else(|_| path.clone());
         trainer.set_walk_check(crate::walk_check::twin_check(task, args.out.clone()));

@@ -362,101 +362,49 @@ fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
     );
 }
 
-/// The scenarios against the stand-in on Unitree's own Python SDK (CycloneDDS 11) and MuJoCo.
-mod unitree_python_sdk {
-    use super::*;
-
-    #[test]
-    fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
-        super::h1_over_unitree_go_messages_runs_logs_and_ends_in_damping(Impl::Python, 41);
-    }
-
-    #[test]
-    fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
-        super::humanoid12_over_unitree_hg_messages_copies_the_machine_mode(Impl::Python, 42);
-    }
-
-    #[test]
-    fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
-        super::the_stand_in_rejects_a_command_with_a_wrong_crc(Impl::Python, 43);
-    }
-
-    #[test]
-    fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
-        super::a_robot_that_stops_publishing_is_damped_within_the_watchdog(Impl::Python, 44);
-    }
-
-    #[test]
-    fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
-        super::nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot(
-            Impl::Python,
-            45,
-        );
-    }
-
-    #[test]
-    fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
-        super::two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers(
-            Impl::Python,
-            51,
-        );
-    }
-
-    #[test]
-    fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
-        super::a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
-            Impl::Python,
-            52,
-        );
-    }
+/// One test per scenario above against the stand-in `which`, each on its own DDS domain.
+macro_rules! scenarios {
+    ($(#[$doc:meta])* $module:ident, $which:expr, [$($scenario:ident = $domain:literal),* $(,)?]) => {
+        $(#[$doc])*
+        mod $module {
+            use super::*;
+            $(
+                #[test]
+                fn $scenario() {
+                    super::$scenario($which, $domain);
+                }
+            )*
+        }
+    };
 }
 
-/// The same scenarios against the C stand-in on CycloneDDS 0.10.2, the DDS Unitree's SDK2 ships
-/// (two C stand-ins where a scenario has two robots).
-mod unitree_cyclonedds_0_10 {
-    use super::*;
+scenarios!(
+    /// The scenarios against the stand-in on Unitree's own Python SDK (CycloneDDS 11) and MuJoCo.
+    unitree_python_sdk,
+    Impl::Python,
+    [
+        h1_over_unitree_go_messages_runs_logs_and_ends_in_damping = 41,
+        humanoid12_over_unitree_hg_messages_copies_the_machine_mode = 42,
+        the_stand_in_rejects_a_command_with_a_wrong_crc = 43,
+        a_robot_that_stops_publishing_is_damped_within_the_watchdog = 44,
+        nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot = 45,
+        two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers = 51,
+        a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once = 52,
+    ]
+);
 
-    #[test]
-    fn h1_over_unitree_go_messages_runs_logs_and_ends_in_damping() {
-        super::h1_over_unitree_go_messages_runs_logs_and_ends_in_damping(Impl::Cyclone010, 61);
-    }
-
-    #[test]
-    fn humanoid12_over_unitree_hg_messages_copies_the_machine_mode() {
-        super::humanoid12_over_unitree_hg_messages_copies_the_machine_mode(Impl::Cyclone010, 62);
-    }
-
-    #[test]
-    fn the_stand_in_rejects_a_command_with_a_wrong_crc() {
-        super::the_stand_in_rejects_a_command_with_a_wrong_crc(Impl::Cyclone010, 63);
-    }
-
-    #[test]
-    fn a_robot_that_stops_publishing_is_damped_within_the_watchdog() {
-        super::a_robot_that_stops_publishing_is_damped_within_the_watchdog(Impl::Cyclone010, 64);
-    }
-
-    #[test]
-    fn nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot() {
-        super::nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot(
-            Impl::Cyclone010,
-            65,
-        );
-    }
-
-    #[test]
-    fn two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers() {
-        super::two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers(
-            Impl::Cyclone010,
-            71,
-        );
-    }
-
-    #[test]
-    fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once() {
-        super::a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
-            Impl::Cyclone010,
-            72,
-        );
-    }
-}
+scenarios!(
+    /// The same scenarios against the C stand-in on CycloneDDS 0.10.2, the DDS Unitree's SDK2
+    /// ships (two C stand-ins where a scenario has two robots).
+    unitree_cyclonedds_0_10,
+    Impl::Cyclone010,
+    [
+        h1_over_unitree_go_messages_runs_logs_and_ends_in_damping = 61,
+        humanoid12_over_unitree_hg_messages_copies_the_machine_mode = 62,
+        the_stand_in_rejects_a_command_with_a_wrong_crc = 63,
+        a_robot_that_stops_publishing_is_damped_within_the_watchdog = 64,
+        nan_a_soft_limit_and_a_far_start_get_the_supervisors_answer_on_the_robot = 65,
+        two_robots_on_one_domain_are_refused_before_any_command_naming_both_writers = 71,
+        a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once = 72,
+    ]
+);

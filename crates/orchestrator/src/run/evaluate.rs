@@ -191,11 +191,18 @@ impl Runner<'_> {
         e: &Path,
         logs: &Path,
     ) -> Evaluated {
+        let reward = RewardSpec::File(reward.to_path_buf());
         let file = e.join(EVALUATION_FILE);
         if !file.exists() && policy.exists() {
             (self.observer).event(&format!("iteration {i}: twin evaluation and SA of {name}"));
-            let r = RewardSpec::File(reward.to_path_buf());
-            let job = self.eval_job(&format!("eval_{name}"), policy, r, e, &[], logs);
+            let job = self.eval_job(
+                &format!("eval_{name}"),
+                policy,
+                reward.clone(),
+                e,
+                &[],
+                logs,
+            );
             let (outcome, _) =
                 self.run_one(job, Watched::stage(Some(i), JobKind::Eval, Some(name)));
             if !outcome.is_success() {
@@ -225,8 +232,7 @@ impl Runner<'_> {
                 "iteration {i}: reality evaluation of {name} ({} logs)",
                 found.len()
             ));
-            let r = RewardSpec::File(reward.to_path_buf());
-            let job = self.eval_job(&format!("reality_{name}"), policy, r, e, &found, logs);
+            let job = self.eval_job(&format!("reality_{name}"), policy, reward, e, &found, logs);
             let (outcome, log) =
                 self.run_one(job, Watched::stage(Some(i), JobKind::Eval, Some(name)));
             if !outcome.is_success() {
