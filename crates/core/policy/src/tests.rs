@@ -1,124 +1,14 @@
 //! Export and inference together: what is exported runs as the actor it came from.
 use crate::export::{actor_model, node};
 use crate::*;
+use anybipe_rng::Rng;
 use prost::Message;
 use std::path::PathBuf;
 use tract_onnx::pb;
 
-/// The tests' own random stream (splitmix64): the crate depends on no simulator.
-struct Rng(u64);
-
-impl Rng {
-    fn new(seed: u64, stream: u64) -> Self {
-        Rng(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-    }
-
-    fn unit(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
-    }
-
-    fn uniform_vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
-        (0..n).map(|_| lo + (hi - lo) * self.unit()).collect()
-    }
-}
-
-struct Actor {
-    sizes: Vec<usize>,
-    activation: OnnxActivation,
-    params: Vec<f32>,
-    mean: Vec<f32>,
-    std: Vec<f32>,
-    eps: f32,
-    clip: Option<f32>,
-    names: Vec<String>,
-}
-
-impl Actor {
-    fn random(sizes: &[usize], activation: OnnxActivation, clip: Option<f32>, seed: u64) -> Self {
-        let mut rng = Rng::new(seed, 0);
-        let mut params = Vec::new();
-        for w in sizes.windows(2) {
-            let s = (1.0 / w[0] as f32).sqrt() * 1.7;
-            params.extend(rng.uniform_vec(w[0] * w[1], -s, s));
-            params.extend(rng.uniform_vec(w[1], -0.3, 0.3));
-        }
-        let n = sizes[0];
-        Actor {
-            sizes: sizes.to_vec(),
-            activation,
-            params,
-            mean: rng.uniform_vec(n, -1.0, 1.0),
-            std: rng.uniform_vec(n, 0.2, 2.0),
-            eps: 1e-2,
-            clip,
-            names: (0..n).map(|i| format!("obs_{i}")).collect(),
-        }
-    }
-
-    fn export(&self) -> ActorExport<'_> {
-        ActorExport {
-            sizes: &self.sizes,
-            activation: self.activation,
-            params: &self.params,
-            obs_mean: &self.mean,
-            obs_std: &self.std,
-            eps: self.eps,
-            obs_clip: self.clip,
-            input_names_doc: &self.names,
-        }
-    }
-
-    /// Plain-Rust reference forward (f64 accumulation) of one row.
-    fn forward(&self, x: &[f32]) -> Vec<f32> {
-        let mut h: Vec<f64> = x
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| {
-                let d = (self.std[i] + self.eps) as f64;
-                let n = (v as f64 - self.mean[i] as f64) / d;
-                match self.clip {
-                    Some(c) => n.clamp(-c as f64, c as f64),
-                    None => n,
-                }
-            })
-            .collect();
-        let mut off = 0;
-        let layers = self.sizes.len() - 1;
-        for l in 0..layers {
-            let (ni, no) = (self.sizes[l], self.sizes[l + 1]);
-            let w = &self.params[off..off + ni * no];
-            let b = &self.params[off + ni * no..off + ni * no + no];
-            off += ni * no + no;
-            let mut y: Vec<f64> = b.iter().map(|&v| v as f64).collect();
-            for i in 0..ni {
-                for j in 0..no {
-                    y[j] += h[i] * w[i * no + j] as f64;
-                }
-            }
-            if l + 1 < layers {
-                for v in &mut y {
-                    *v = match self.activation {
-                        OnnxActivation::Elu => {
-                            if *v > 0.0 {
-                                *v
-                            } else {
-                                v.exp() - 1.0
-                            }
-                        }
-                        OnnxActivation::Tanh => v.tanh(),
-                        OnnxActivation::Relu => v.max(0.0),
-                    };
-                }
-            }
-            h = y;
-        }
-        h.into_iter().map(|v| v as f32).collect()
-    }
-}
+#[path = "../tests/common/actor.rs"]
+mod actor;
+use actor::Actor;
 
 fn temp_path(name: &str) -> PathBuf {
     let nanos = std::time::SystemTime::now()

@@ -9,7 +9,6 @@ pub mod math;
 pub mod model;
 pub mod onboard;
 pub mod reward;
-pub mod rng;
 pub mod terrain;
 
 pub use config::{RobotConfig, TaskConfig};

@@ -3,7 +3,7 @@
 //! height samples and feet heights are looked up without ray casts.
 use crate::config::{TerrainConfig, TerrainKind};
 use crate::model::GROUND_GEOM;
-use crate::rng::Rng;
+use anybipe_rng::Rng;
 use mujoco_rs::prelude::*;
 
 /// The kinds of tile, in the order of `TerrainProportions`.

@@ -15,7 +15,7 @@ fn quiet_env(robot: &str, extra: &str, dir: &str) -> LocomotionEnv {
 
 fn run(env: &mut LocomotionEnv, steps: usize, seed: u64) -> Vec<f32> {
     let n = env.num_envs() * env.num_actions();
-    let mut rng = anybipe_sim::rng::Rng::new(seed, 99);
+    let mut rng = anybipe_rng::Rng::new(seed, 99);
     let mut trace = Vec::new();
     for _ in 0..steps {
         let actions: Vec<f32> = (0..n).map(|_| rng.symmetric()).collect();

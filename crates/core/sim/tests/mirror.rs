@@ -85,7 +85,7 @@ fn mirror_gap(robot: &str, dir: &str, spoil: fn(&mut anybipe_sim::env::Mirror)) 
     let mut m = right.clone();
     spoil(&mut m);
     let (no, na) = (env.layout().num_obs(), env.num_actions());
-    let mut rng = anybipe_sim::rng::Rng::new(7, 1);
+    let mut rng = anybipe_rng::Rng::new(7, 1);
     let (mut worst, mut differ) = (0.0f32, 0.0f32);
     for _ in 0..steps {
         let a: Vec<f32> = (0..na).map(|_| 0.5 * rng.symmetric()).collect();

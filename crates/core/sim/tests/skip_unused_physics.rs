@@ -3,8 +3,8 @@
 //! last bit.
 mod common;
 
+use anybipe_rng::Rng;
 use anybipe_sim::model::skip_unused_physics;
-use anybipe_sim::rng::Rng;
 use anybipe_sim::{RobotModel, TaskConfig, Terrain};
 use common::*;
 use mujoco_rs::prelude::*;

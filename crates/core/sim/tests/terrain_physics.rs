@@ -33,7 +33,7 @@ fn a_ball_rests_at_the_looked_up_height() {
     let model = spec.compile().unwrap();
     let mut data = MjData::new(&model);
     let mut checked = 0;
-    let mut rng = anybipe_sim::rng::Rng::new(3, 0);
+    let mut rng = anybipe_rng::Rng::new(3, 0);
     while checked < 25 {
         let x = rng.uniform(1.2, 12.8) as f64;
         let y = rng.uniform(1.2, 24.8) as f64;

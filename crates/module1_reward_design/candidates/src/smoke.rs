@@ -1,7 +1,7 @@
 //! The smoke check: a candidate's terms on a short random-action rollout, before any training.
 //! Panics and non-finite values stop the candidate; constant and dominant terms are warnings.
+use anybipe_rng::Rng;
 use anybipe_runfiles::round::{Category, Warning};
-use anybipe_sim::rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
 use anybipe_state::State;
 use serde::{Deserialize, Serialize};

@@ -6,6 +6,7 @@
 //! Rust reward files in the candidate form, which go through the same validation as an LLM's.
 //! Every file it writes says that no LLM was involved.
 use anybipe_rewards::reflection::Reflection;
+use anybipe_rng::SplitMix64;
 use quote::format_ident;
 use std::collections::{BTreeMap, BTreeSet};
 use syn::visit::Visit;
@@ -36,33 +37,9 @@ struct LibraryTerm {
     items: Vec<syn::Item>,
 }
 
-/// splitmix64: small, seeded, good enough for choosing mutations.
-#[derive(Debug, Clone)]
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.unit().max(1e-12), self.unit());
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
 /// The offline designer.
 pub struct Designer {
-    rng: Rng,
+    rng: SplitMix64,
     library: Vec<LibraryTerm>,
 }
 
@@ -538,7 +515,7 @@ impl Designer {
             library.extend(library_of(name, src));
         }
         Self {
-            rng: Rng(seed),
+            rng: SplitMix64::new(seed),
             library,
         }
     }
@@ -588,7 +565,7 @@ impl Designer {
                         notes.push(format!("{name} dominated: scaled down"));
                         0.1
                     }
-                    Some(Hint::Flat) if self.rng.unit() < 0.5 => {
+                    Some(Hint::Flat) if self.rng.unit_f64() < 0.5 => {
                         dropped.push(name.clone());
                         1.0
                     }
@@ -598,10 +575,10 @@ impl Designer {
                     }
                     None => 1.0,
                 };
-                *scale *= factor * (LOG_STEP * self.rng.normal()).exp();
+                *scale *= factor * (LOG_STEP * self.rng.normal_f64()).exp();
             }
-            if form.terms.len() - dropped.len() > 2 && self.rng.unit() < 0.2 {
-                let i = self.rng.below(form.terms.len());
+            if form.terms.len() - dropped.len() > 2 && self.rng.unit_f64() < 0.2 {
+                let i = self.rng.below_mod(form.terms.len());
                 if !steered_terms.contains(&form.terms[i].0) {
                     dropped.push(form.terms[i].0.clone());
                 }
@@ -610,8 +587,8 @@ impl Designer {
             for d in &dropped {
                 notes.push(format!("dropped {d}"));
             }
-            if self.rng.unit() < 0.3 && !self.library.is_empty() {
-                let pick = self.library[self.rng.below(self.library.len())].clone();
+            if self.rng.unit_f64() < 0.3 && !self.library.is_empty() {
+                let pick = self.library[self.rng.below_mod(self.library.len())].clone();
                 if add_term(&mut form, &pick, 1.0) {
                     notes.push(format!("added {} from the library", pick.name));
                 }

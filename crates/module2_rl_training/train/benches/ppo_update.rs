@@ -12,7 +12,7 @@
 //! 115 ms per update, [512, 256, 128] 680 against 1000 ms.
 //!
 //! Run: `cargo bench -p anybipe-train --bench ppo_update [rounds] [hidden]` (`hidden` like 512,256,128).
-use anybipe_sim::rng::Rng;
+use anybipe_rng::Rng;
 use anybipe_train::config::AlgorithmConfig;
 use anybipe_train::nn::{Activation, Par};
 use anybipe_train::ppo::{ActorCritic, Ppo, Rollout, normal};

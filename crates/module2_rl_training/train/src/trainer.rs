@@ -10,7 +10,7 @@ use crate::reference::ReferencePolicy;
 use crate::walk::{WalkCheck, Walked};
 use anybipe_rewards::monitor;
 use anybipe_rewards::reflection::{Reflection, Sample, sample_iterations};
-use anybipe_sim::rng::Rng;
+use anybipe_rng::Rng;
 use anybipe_sim::{LocomotionEnv, RewardFn};
 use anybipe_tensorboard::writer::EventWriter;
 use std::collections::VecDeque;

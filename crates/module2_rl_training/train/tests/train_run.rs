@@ -167,8 +167,7 @@ fn every_reference_kind_acts_on_the_batch() {
         None,
         "",
     );
-    let foreign =
-        repo().join("crates/module2_rl_training/train/tests/fixtures/foreign_policy.onnx");
+    let foreign = repo().join("crates/core/policy/tests/fixtures/foreign_policy.onnx");
     let specs = [
         "pd".to_string(),
         "sine".to_string(),

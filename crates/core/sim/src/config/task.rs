@@ -351,7 +351,7 @@ pub struct Randomize {
 
 impl Randomize {
     /// A draw from the range when enabled, else `off` (no random number is used then).
-    pub fn draw(&self, rng: &mut crate::rng::Rng, off: f64) -> f64 {
+    pub fn draw(&self, rng: &mut anybipe_rng::Rng, off: f64) -> f64 {
         if self.enabled {
             rng.uniform(self.range[0] as f32, self.range[1] as f32) as f64
         } else {

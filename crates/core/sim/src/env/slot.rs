@@ -4,7 +4,7 @@ use super::Shared;
 use super::stats::{EpisodeStats, Termination};
 use crate::codec::{CodecError, Reader, Writer};
 use crate::math::{quat_rotate, quat_rotate_inverse, quat_to_euler, wrap_angle, yaw_quat};
-use crate::rng::Rng;
+use anybipe_rng::Rng;
 use anybipe_state::State;
 use mujoco_rs::prelude::*;
 use std::sync::Arc;

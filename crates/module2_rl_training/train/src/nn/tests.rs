@@ -4,7 +4,7 @@ use super::activation::*;
 use super::kernels::*;
 use super::mlp::*;
 use super::par::Par;
-use anybipe_sim::rng::Rng;
+use anybipe_rng::Rng;
 use proptest::prelude::*;
 use serde::Deserialize;
 

@@ -2,7 +2,7 @@
 //! All parameters live in one flat vector `[actor | critic | log_std]` so that gradient clipping and
 //! Adam run over everything in one pass, as rsl_rl does over `policy.parameters()`.
 use crate::nn::{Activation, Mlp};
-use anybipe_sim::rng::Rng;
+use anybipe_rng::Rng;
 use std::ops::Range;
 
 /// Networks and parameters of the policy.

@@ -299,7 +299,7 @@ pub fn minibatch_loss(
 mod tests {
     use super::*;
     use crate::nn::Activation;
-    use anybipe_sim::rng::Rng;
+    use anybipe_rng::Rng;
 
     fn batch(rng: &mut Rng, ac: &ActorCritic, b: usize, teacher: bool) -> Minibatch {
         let (no, nc, na) = (

@@ -5,8 +5,8 @@ use super::loss::{LossCoefs, LossParts, LossWorkspace, Minibatch, minibatch_loss
 use super::storage::Rollout;
 use crate::config::{AlgorithmConfig, Schedule};
 use crate::nn::{Adam, Par};
+use anybipe_rng::Rng;
 use anybipe_sim::env::{Mirror, SignedPerm};
-use anybipe_sim::rng::Rng;
 
 /// Means of the loss components over all minibatches of an update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
