@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 src=scripts/cyclonedds_standin
 out=build/cyclonedds-standin
 bin=$out/standin
-vectors=crates/module3_evaluation/deploy/tests/fixtures/unitree_sdk_vectors.json
+vectors=crates/deploy/tests/fixtures/unitree_sdk_vectors.json
 
 have_tools() {
   command -v idlc >/dev/null && [ -f /usr/include/dds/dds.h ] && [ -e /usr/lib/"$(gcc -print-multiarch)"/libddsc.so ]

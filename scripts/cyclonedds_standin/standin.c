@@ -23,7 +23,7 @@
  *   damping 0.1                    # optional: every joint's viscous damping (N m s / rad)
  *
  * `--check-vectors FILE` instead encodes the messages of the Rust tests' fixture
- * (crates/module3_evaluation/deploy/tests/fixtures/unitree_sdk_vectors.json, made with Unitree's
+ * (crates/deploy/tests/fixtures/unitree_sdk_vectors.json, made with Unitree's
  * Python SDK) with CycloneDDS's own serializer and the robot's CRC, and compares both.
  */
 #define _GNU_SOURCE
@@ -480,7 +480,7 @@ static int check_vectors(const char *path)
   text[len] = '\0';
   fclose(f);
   bool ok = true;
-  /* The messages of crates/module3_evaluation/deploy/tests/unitree_wire.rs. */
+  /* The messages of crates/deploy/tests/unitree_wire.rs. */
   unitree_go_msg_dds__LowCmd_ gc;
   memset(&gc, 0, sizeof gc);
   gc.head[0] = 0xFE, gc.head[1] = 0xEF, gc.level_flag = 0xFF;

@@ -1,6 +1,6 @@
 //! `anybipe init`: a robot file and a starter task from a vendor's MJCF or URDF (the inference is
-//! `anybipe_sim::onboard`; this prints what it guessed and what to confirm).
-use anybipe_sim::onboard::{self, Options};
+//! `anybipe_onboard`; this prints what it guessed and what to confirm).
+use anybipe_onboard::{self as onboard, Options};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 

@@ -22,7 +22,7 @@ pub fn reference_reward(
     ) {
         return Ok((r, src));
     }
-    let shape = anybipe_sim::onboard::robot_foot_shape(robot).with_context(|| {
+    let shape = anybipe_onboard::robot_foot_shape(robot).with_context(|| {
         format!(
             "robot `{}` has no reward of its own; choosing the generic one by its feet",
             robot.name

@@ -178,6 +178,7 @@ fn mujoco_is_linked_only_where_something_steps_it() {
     let real = actual();
     let linking = reaching(&real, "mujoco-rs");
     for light in [
+        "anybipe-rng",
         "anybipe-state",
         "anybipe-runfiles",
         "anybipe-stages",
@@ -194,6 +195,7 @@ fn mujoco_is_linked_only_where_something_steps_it() {
         "anybipe-sim",
         "anybipe-eval",
         "anybipe-deploy",
+        "anybipe-onboard",
         "anybipe-train",
         "anybipe",
     ] {

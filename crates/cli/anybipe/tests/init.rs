@@ -11,7 +11,7 @@ fn init_onboards_a_vendor_model_that_checks_and_trains_with_the_generic_reward()
     std::fs::create_dir_all(dir.join("vendor")).unwrap();
     let model = dir.join("vendor/biped.xml");
     std::fs::copy(
-        repo().join("crates/core/sim/tests/fixtures/onboard_biped.xml"),
+        repo().join("crates/onboard/tests/fixtures/onboard_biped.xml"),
         &model,
     )
     .unwrap();

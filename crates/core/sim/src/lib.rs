@@ -7,7 +7,6 @@ pub mod env;
 pub mod error;
 pub mod math;
 pub mod model;
-pub mod onboard;
 pub mod reward;
 pub mod terrain;
 

@@ -92,7 +92,7 @@ pub struct RobotConfig {
     #[serde(default)]
     pub locked_joints: Vec<String>,
     /// Point or flat feet: picks the generic reference reward's variant; when absent, the feet's
-    /// collision geoms decide (`onboard::foot_shape_of`).
+    /// collision geoms decide (`anybipe_onboard::foot_shape_of`).
     #[serde(default)]
     pub foot_shape: Option<FootShape>,
     /// A keyframe of the model whose values the joints this file neither drives nor locks

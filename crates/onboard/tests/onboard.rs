@@ -1,13 +1,14 @@
 //! `anybipe init`'s inference on models written the way vendors write theirs: the written robot
 //! file loads, its starter task builds and steps, and every guess is the one the model implies.
 mod common;
-use anybipe_sim::onboard::{self, FootShape, OnboardError, Options, TorqueSource};
+use anybipe_onboard as onboard;
+use anybipe_onboard::{FootShape, OnboardError, Options, TorqueSource};
 use anybipe_sim::{LocomotionEnv, RobotConfig, TaskConfig};
 use common::{repo, scratch};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    repo().join("crates/core/sim/tests/fixtures").join(name)
+    repo().join("crates/onboard/tests/fixtures").join(name)
 }
 
 /// The fixture biped written into `dir`, its sphere feet swapped for boxes when `flat`.
@@ -136,7 +137,9 @@ fn box_feet_are_flat_and_the_robot_stands_on_them() {
 fn a_urdf_root_link_becomes_the_base_and_every_joint_a_motor() {
     let d = scratch("onboard_urdf");
     let model = d.join("two_link_biped.urdf");
-    std::fs::copy(fixture("two_link_biped.urdf"), &model).unwrap();
+    // The simulator's own URDF fixture (its robot-file tests load it too).
+    let urdf = repo().join("crates/core/sim/tests/fixtures/two_link_biped.urdf");
+    std::fs::copy(urdf, &model).unwrap();
     let w = init(&model, &d.join("out")).unwrap();
     let g = &w.guess;
     assert_eq!(g.base_body, "base");

@@ -4,7 +4,7 @@
 //! reference reward when its robot file does not say (`foot_shape`).
 use mujoco_rs::prelude::*;
 
-pub use crate::config::FootShape;
+pub use anybipe_sim::config::FootShape;
 
 /// A sole shorter than this along its longest side (m) is a point.
 const POINT_FOOT_SPAN: f64 = 0.06;
@@ -43,7 +43,7 @@ fn span(m: &MjModel, geoms: &[usize]) -> f64 {
                 let sign = if corner >> k & 1 == 1 { 1.0 } else { -1.0 };
                 aabb[k] + sign * aabb[3 + k]
             });
-            let p = crate::math::quat_rotate(q, local);
+            let p = anybipe_sim::math::quat_rotate(q, local);
             for i in 0..3 {
                 lo[i] = lo[i].min(pos[i] + p[i]);
                 hi[i] = hi[i].max(pos[i] + p[i]);
@@ -69,14 +69,14 @@ pub fn lowest_point(m: &MjModel, d: &MjData<&MjModel>, g: usize) -> f64 {
 }
 
 /// The foot shape of a robot file: its `foot_shape` key, else what its feet's geoms say.
-pub fn robot_foot_shape(robot: &crate::RobotConfig) -> crate::Result<FootShape> {
+pub fn robot_foot_shape(robot: &anybipe_sim::RobotConfig) -> anybipe_sim::Result<FootShape> {
     if let Some(shape) = robot.foot_shape {
         return Ok(shape);
     }
     let path = robot.model_path();
     let model = MjSpec::from_xml(&path)
         .and_then(|mut s| s.compile())
-        .map_err(|e| crate::SimError::Model {
+        .map_err(|e| anybipe_sim::SimError::Model {
             path: path.clone(),
             message: e.to_string(),
         })?;
@@ -85,13 +85,13 @@ pub fn robot_foot_shape(robot: &crate::RobotConfig) -> crate::Result<FootShape> 
         .iter()
         .map(|f| {
             model.name_to_id(MjtObjBase::mjOBJ_BODY, f).ok_or_else(|| {
-                crate::SimError::invalid(
+                anybipe_sim::SimError::invalid(
                     &robot.path,
                     "feet",
                     format!("no body `{f}` in {}", path.display()),
                 )
             })
         })
-        .collect::<crate::Result<Vec<_>>>()?;
+        .collect::<anybipe_sim::Result<Vec<_>>>()?;
     Ok(foot_shape_of(&model, &feet))
 }

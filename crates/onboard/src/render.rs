@@ -214,7 +214,7 @@ pub fn task_toml(name: &str, g: &Guess) -> String {
 }
 
 /// The shipped humanoid task, whose `[train]` section (its last) is the recipe's: one copy.
-const H1_TASK: &str = include_str!("../../../../../tasks/h1_flat.toml");
+const H1_TASK: &str = include_str!("../../../tasks/h1_flat.toml");
 
 /// The `[train]` section of the humanoid recipe, as `tasks/h1_flat.toml` has it.
 fn humanoid_train() -> &'static str {

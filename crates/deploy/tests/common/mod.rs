@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 /// The repository's root (the shipped tasks and robots).
 pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 /// A shipped task with its robot, model and twin settings.

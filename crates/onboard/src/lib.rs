@@ -16,7 +16,7 @@ pub use feet::{FootShape, foot_shape_of, robot_foot_shape};
 pub use render::{robot_toml, summary, task_toml};
 pub use tree::{Guess, JointGuess, TorqueSource};
 
-use crate::error::SimError;
+use anybipe_sim::SimError;
 use std::path::{Path, PathBuf};
 
 /// Why `init` refused an input, naming the file and the reason.

@@ -3,9 +3,9 @@
 //! first on a vertical rail (base upright, free only in height: the legs take the weight even when
 //! the robot cannot balance, like a point-foot biped), then released to see whether it stands.
 use super::{Guess, OnboardError};
-use crate::config::TaskConfig;
-use crate::model::RobotModel;
-use crate::terrain::Terrain;
+use anybipe_sim::RobotModel;
+use anybipe_sim::TaskConfig;
+use anybipe_sim::Terrain;
 use mujoco_rs::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
@@ -65,7 +65,7 @@ pub fn settle(
         pd(&built, &mut data);
         data.step();
         if !data.qpos().iter().all(|x| x.is_finite()) {
-            return Err(OnboardError::Load(crate::SimError::Model {
+            return Err(OnboardError::Load(anybipe_sim::SimError::Model {
                 path: built.robot.model_path(),
                 message: format!(
                     "the simulation went non-finite {:.2} s into settling at {dt} s steps",
