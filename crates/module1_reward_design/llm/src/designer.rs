@@ -266,26 +266,44 @@ const TRACKING_FACTOR: f64 = 1.5;
 /// robot's value, which turned its yellow policies green at no cost in time to walk
 /// (`docs/results/smoothness.md`).
 pub const SMOOTHNESS_ANSWER: f32 = 0.05;
+/// The most CAPS an answer escalates to. A check that still fails with CAPS on gets twice the
+/// last round's weight, up to this: on humanoid12 (`docs/results/humanoids.md`) 0.05 left the
+/// loop's policies yellow on the action rate, and 0.1 and 0.2 turned the same training green with
+/// tracking and E_train unchanged.
+pub const SMOOTHNESS_MAX: f32 = 0.2;
 /// How a carried answer's reason starts.
 const KEPT: &str = "kept from an earlier round";
 
 /// The smoothness a design round asks of its trainings: when the evaluation it reads failed SA's
-/// action-rate check, CAPS of at least [`SMOOTHNESS_ANSWER`]; once asked, every later round keeps
-/// it (`previous`: the last round's answer), so a lineage does not lose what made it smooth.
+/// action-rate check, CAPS of [`SMOOTHNESS_ANSWER`], or twice the last round's weight (up to
+/// [`SMOOTHNESS_MAX`]) when that round already had CAPS and the check still failed; once asked,
+/// every later round keeps it (`previous`: the last round's answer), so a lineage does not lose
+/// what made it smooth.
 pub fn smoothness_answer(
     steering: Option<&Steering>,
     previous: Option<&anybipe_runfiles::round::SmoothnessAnswer>,
 ) -> Option<anybipe_runfiles::round::SmoothnessAnswer> {
     let failed = steering.is_some_and(|s| s.failed_checks.iter().any(|c| c == "action_rate"));
-    let coef = previous.map_or(0.0, |p| p.coef);
+    let last = previous.map_or(0.0, |p| p.coef);
     if failed {
-        Some(anybipe_runfiles::round::SmoothnessAnswer {
-            coef: coef.max(SMOOTHNESS_ANSWER),
-            reason: format!(
-                "SA's action_rate check failed in the evaluation this round reads (CAPS temporal and spatial weights at least {})",
-                coef.max(SMOOTHNESS_ANSWER)
-            ),
-        })
+        let (coef, reason) = if last >= SMOOTHNESS_ANSWER && last < SMOOTHNESS_MAX {
+            let coef = (2.0 * last).min(SMOOTHNESS_MAX);
+            (
+                coef,
+                format!(
+                    "SA's action_rate check still failed with CAPS {last} in the evaluation this round reads (CAPS temporal and spatial weights doubled to {coef})"
+                ),
+            )
+        } else {
+            let coef = last.max(SMOOTHNESS_ANSWER);
+            (
+                coef,
+                format!(
+                    "SA's action_rate check failed in the evaluation this round reads (CAPS temporal and spatial weights at least {coef})"
+                ),
+            )
+        };
+        Some(anybipe_runfiles::round::SmoothnessAnswer { coef, reason })
     } else {
         previous.map(|p| anybipe_runfiles::round::SmoothnessAnswer {
             coef: p.coef,

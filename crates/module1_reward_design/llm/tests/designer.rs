@@ -300,8 +300,9 @@ fn every_sa_check_that_fails_is_answered_in_every_candidate_of_the_next_round() 
 }
 
 #[test]
-fn a_failed_action_rate_check_asks_the_rounds_trainings_for_smoothness_and_later_rounds_keep_it() {
-    use anybipe_llm::designer::{SMOOTHNESS_ANSWER, Steering, smoothness_answer};
+fn a_failed_action_rate_check_asks_for_smoothness_doubles_it_while_it_still_fails_and_later_rounds_keep_it()
+ {
+    use anybipe_llm::designer::{SMOOTHNESS_ANSWER, SMOOTHNESS_MAX, Steering, smoothness_answer};
     let feedback = |check: &str| {
         format!(
             "Safety check SA (...):\n- twin:flat: YELLOW\n  - {check} (warning level): joint targets moving at up to 39 rad/s in 87 % of the steps\n"
@@ -330,15 +331,23 @@ fn a_failed_action_rate_check_asks_the_rounds_trainings_for_smoothness_and_later
             .starts_with("kept from an earlier round: SA's action_rate")
     );
     assert_eq!(again.reason, kept.reason);
-    // A stronger earlier answer is never lowered.
-    let strong = anybipe_runfiles::round::SmoothnessAnswer {
-        coef: 0.2,
-        reason: "x".into(),
-    };
-    assert_eq!(
-        smoothness_answer(Some(&yellow), Some(&strong))
-            .unwrap()
-            .coef,
-        0.2
+    // Still failing with CAPS on: twice the last weight, up to the cap, and the reason says so.
+    let doubled = smoothness_answer(Some(&yellow), Some(&asked)).expect("an answer");
+    assert_eq!(doubled.coef, 2.0 * SMOOTHNESS_ANSWER);
+    assert!(
+        doubled.reason.contains("still failed"),
+        "{}",
+        doubled.reason
     );
+    let capped = smoothness_answer(Some(&yellow), Some(&doubled)).expect("an answer");
+    assert_eq!(capped.coef, SMOOTHNESS_MAX);
+    // At the cap, or above it (a user's own), it is never raised or lowered.
+    for coef in [SMOOTHNESS_MAX, 0.5] {
+        let strong = anybipe_runfiles::round::SmoothnessAnswer {
+            coef,
+            reason: "x".into(),
+        };
+        let answer = smoothness_answer(Some(&yellow), Some(&strong)).unwrap();
+        assert_eq!(answer.coef, coef);
+    }
 }
