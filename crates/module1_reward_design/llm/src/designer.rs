@@ -286,7 +286,7 @@ pub fn smoothness_answer(
     let failed = steering.is_some_and(|s| s.failed_checks.iter().any(|c| c == "action_rate"));
     let last = previous.map_or(0.0, |p| p.coef);
     if failed {
-        let (coef, reason) = if last >= SMOOTHNESS_ANSWER && last < SMOOTHNESS_MAX {
+        let (coef, reason) = if (SMOOTHNESS_ANSWER..SMOOTHNESS_MAX).contains(&last) {
             let coef = (2.0 * last).min(SMOOTHNESS_MAX);
             (
                 coef,
