@@ -145,10 +145,6 @@ fn default_true() -> bool {
     true
 }
 
-/// The keys of [`LoopConfig`] that a preset leaves unset (`None`, so absent from the preset's
-/// table): a task file may still set them.
-const OPTIONAL_KEYS: &[&str] = &["reference", "reality_logs", "deploy_hook"];
-
 /// An optional value; `""` is none too, as run folders written before these were options say.
 fn none_if_empty<'de, D: Deserializer<'de>, T: FromStr>(d: D) -> Result<Option<T>, D::Error>
 where
@@ -297,15 +293,8 @@ impl LoopConfig {
         let mut merged = base.as_table().cloned().unwrap_or_default();
         if let Some(t) = table {
             for (k, v) in t {
-                if !merged.contains_key(k) && !OPTIONAL_KEYS.contains(&k.as_str()) {
-                    let mut known: Vec<&str> = merged.keys().map(String::as_str).collect();
-                    known.extend(OPTIONAL_KEYS);
-                    known.sort_unstable();
-                    return Err(err(format!(
-                        "unknown key `{k}` (known: {})",
-                        known.join(", ")
-                    )));
-                }
+                // An unknown key is refused below: `LoopConfig` denies unknown fields, and
+                // serde's message names the key and every known one (the options too).
                 merged.insert(k.clone(), v.clone());
             }
         }
@@ -384,7 +373,9 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("tasks/x.toml") && e.contains("unknown key `candidates`"),
+            e.contains("tasks/x.toml")
+                && e.contains("unknown field `candidates`")
+                && e.contains("deploy_hook"),
             "{e}"
         );
         let t: toml::Table = toml::from_str("c_bs = 0.0").unwrap();
