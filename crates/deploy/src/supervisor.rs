@@ -8,6 +8,7 @@
 //! with its time and, for a fault, why and by how much.
 use crate::config::DeployConfig;
 use crate::robot::{MotorCommand, RobotState};
+use anybipe_eval::estimator::tilt;
 
 /// What the robot is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -195,8 +196,6 @@ pub struct Supervisor {
     started: bool,
     go: bool,
 }
-
-pub use anybipe_eval::estimator::tilt;
 
 impl Supervisor {
     /// A supervisor for `joints`, the tilt limit `max_tilt` (rad) unless `[deploy] max_tilt` sets one.

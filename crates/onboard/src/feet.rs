@@ -2,9 +2,8 @@
 //! point) asks for a gait that keeps stepping, a flat foot (boxes, meshes, several geoms spread
 //! along the sole) can stand and should stay flat. The same rule picks a robot's generic
 //! reference reward when its robot file does not say (`foot_shape`).
+use anybipe_sim::config::FootShape;
 use mujoco_rs::prelude::*;
-
-pub use anybipe_sim::config::FootShape;
 
 /// A sole shorter than this along its longest side (m) is a point.
 const POINT_FOOT_SPAN: f64 = 0.06;

@@ -12,7 +12,7 @@ mod render;
 pub mod settle;
 pub mod tree;
 
-pub use feet::{FootShape, foot_shape_of, robot_foot_shape};
+pub use feet::{foot_shape_of, robot_foot_shape};
 pub use render::{robot_toml, summary, task_toml};
 pub use tree::{Guess, JointGuess, TorqueSource};
 

@@ -1,8 +1,8 @@
 //! The two files `init` writes, as TOML text with comments that say what was guessed, and the
 //! compact table it prints. Written by hand (not serialised) so the comments stay beside the keys.
-use super::feet::FootShape;
 use super::settle::Settled;
 use super::tree::Guess;
+use anybipe_sim::config::FootShape;
 use std::fmt::Write;
 use std::path::Path;
 

@@ -2,7 +2,8 @@
 //! hard, which bodies are feet, which joints belong to the legs and which to the upper body, and
 //! what the model does that a robot file cannot say (passive joints, closed loops).
 use super::OnboardError;
-use super::feet::{FootShape, foot_shape_of, lowest_point};
+use super::feet::{foot_shape_of, lowest_point};
+use anybipe_sim::config::FootShape;
 use mujoco_rs::mujoco_c::{mjtBias, mjtJoint, mjtTrn};
 use mujoco_rs::prelude::*;
 use std::path::Path;

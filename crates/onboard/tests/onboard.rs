@@ -2,7 +2,8 @@
 //! file loads, its starter task builds and steps, and every guess is the one the model implies.
 mod common;
 use anybipe_onboard as onboard;
-use anybipe_onboard::{FootShape, OnboardError, Options, TorqueSource};
+use anybipe_onboard::{OnboardError, Options, TorqueSource};
+use anybipe_sim::config::FootShape;
 use anybipe_sim::{LocomotionEnv, RobotConfig, TaskConfig};
 use common::{repo, scratch};
 use std::path::{Path, PathBuf};

@@ -1,8 +1,9 @@
 //! `anybipe train`: PPO on a task with a reward, optionally pulled by a reference policy.
 use anybipe_candidates::smoke::{SmokeSettings, smoke_check};
 use anybipe_rewards::selection::SelectionConfig;
-use anybipe_sim::{LocomotionEnv, RewardFn, TaskConfig};
+use anybipe_sim::{LocomotionEnv, TaskConfig};
 use anybipe_stages::{RewardSpec, TrainArgs};
+use anybipe_state::RewardFn;
 use anybipe_train::reference::from_spec;
 use anybipe_train::{TrainOptions, Trainer};
 use anyhow::{Context, Result, bail};
@@ -326,7 +327,7 @@ fn report_selection(
     anybipe_runfiles::write_json(&out.join(anybipe_runfiles::SELECTION_FILE), &json)?;
     println!(
         "reward reflection (ten samples of every term): {}",
-        out.join(anybipe_train::trainer::REFLECTION_FILE).display()
+        out.join(anybipe_runfiles::REFLECTION_FILE).display()
     );
     Ok(())
 }

@@ -142,9 +142,6 @@ impl Codec for String {
     }
 }
 
-/// The run files' one atomic write (temporary file, fsync, rename, folder fsync).
-pub use anybipe_runfiles::write_atomic;
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,15 +7,10 @@ pub mod env;
 pub mod error;
 pub mod math;
 pub mod model;
-pub mod reward;
 pub mod terrain;
 
 pub use config::{RobotConfig, TaskConfig};
 pub use env::{EpisodeStats, LocomotionEnv, ObsLayout, StepOutput, Termination};
 pub use error::{Result, SimError};
 pub use model::RobotModel;
-pub use reward::RewardFn;
 pub use terrain::Terrain;
-
-/// Re-export of the state catalog, so users of the env need one import.
-pub use anybipe_state::State;

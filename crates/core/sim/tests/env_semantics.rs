@@ -1,7 +1,8 @@
 //! legged_gym semantics of the batched environment, on real MuJoCo.
 mod common;
 
-use anybipe_sim::{LocomotionEnv, RewardFn, State, TaskConfig, Termination};
+use anybipe_sim::{LocomotionEnv, TaskConfig, Termination};
+use anybipe_state::{RewardFn, State};
 use common::*;
 use std::sync::Arc;
 

@@ -4,7 +4,7 @@
 //! thread count, never credentials. Only the design stage sees an LLM key (the loop passes it by
 //! name); the smoke worker gets nothing at all.
 
-pub use anybipe_stages::env::{KEPT, kept};
+use anybipe_stages::env::{KEPT, kept};
 
 /// The names of this process's variables that a candidate's process would not get.
 pub fn dropped(extra: &[&str]) -> Vec<String> {

@@ -2,8 +2,7 @@
 use crate::compile::ABI_VERSION;
 use crate::error::CandidateError;
 use crate::sandbox::Sandboxed;
-use anybipe_sim::RewardFn;
-use anybipe_state::State;
+use anybipe_state::{RewardFn, State};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 

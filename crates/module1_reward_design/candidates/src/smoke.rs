@@ -2,8 +2,8 @@
 //! Panics and non-finite values stop the candidate; constant and dominant terms are warnings.
 use anybipe_rng::Rng;
 use anybipe_runfiles::round::{Category, Warning};
-use anybipe_sim::{LocomotionEnv, RewardFn};
-use anybipe_state::State;
+use anybipe_sim::LocomotionEnv;
+use anybipe_state::{RewardFn, State};
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex};
 

@@ -8,7 +8,8 @@ use anybipe_candidates::loaded::LoadedReward;
 use anybipe_candidates::sandbox::{self, Policy};
 use anybipe_candidates::validate::validate;
 use anybipe_rewards::FnTerms;
-use anybipe_sim::{LocomotionEnv, RewardFn, State, TaskConfig};
+use anybipe_sim::{LocomotionEnv, TaskConfig};
+use anybipe_state::{RewardFn, State};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 

@@ -98,8 +98,6 @@ impl Default for LlmConfig {
     }
 }
 
-pub use anybipe_stages::env::design_env_vars;
-
 impl LlmConfig {
     /// Parses the `[llm]` table of the task file at `path` (absent: all defaults).
     pub fn from_task(path: &Path, table: Option<&toml::Table>) -> Result<Self, LlmError> {

@@ -258,7 +258,7 @@ const SA_FACTOR: f64 = 3.0;
 const TRACKING_TERMS: &[&str] = &["tracking_lin_vel"];
 /// Below this share of the commanded forward velocity (the bar of a walking policy) the tracking
 /// terms are scaled up.
-const TRACKING_BAR: f64 = anybipe_rewards::monitor::WALKING_TRACKING;
+const TRACKING_BAR: f64 = anybipe_runfiles::evaluation::WALKING_TRACKING;
 /// Factor of the tracking terms then.
 const TRACKING_FACTOR: f64 = 1.5;
 

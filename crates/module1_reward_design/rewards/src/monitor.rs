@@ -15,8 +15,6 @@ pub const NAMES: [&str; 4] = [
     "gt_success",
 ];
 
-pub use anybipe_runfiles::evaluation::WALKING_TRACKING;
-
 /// Index of the success term (the environment estimator E_train's per-step value).
 pub const SUCCESS: usize = 3;
 

@@ -4,7 +4,8 @@ use crate::error::TrainError;
 use crate::nn::{Activation, Adam, Mlp};
 use crate::normalizer::Normalizer;
 use crate::ppo::ActorCritic;
-use anybipe_sim::codec::{CodecError, Reader, Writer, write_atomic};
+use anybipe_runfiles::write_atomic;
+use anybipe_sim::codec::{CodecError, Reader, Writer};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &str = "anybipe-checkpoint-1";

@@ -2,7 +2,7 @@
 //! every iteration so that the loop's live view can draw a bar per candidate without parsing logs.
 //! The type lives in `anybipe-runfiles`, shared by this writer and the loop that reads it.
 use crate::trainer::IterationLog;
-pub use anybipe_runfiles::{PROGRESS_FILE, Progress};
+use anybipe_runfiles::Progress;
 
 /// The figures of one iteration's log.
 pub fn of(log: &IterationLog) -> Progress {

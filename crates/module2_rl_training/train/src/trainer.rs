@@ -7,11 +7,13 @@ use crate::nn::Par;
 use crate::normalizer::Normalizer;
 use crate::ppo::{ActorCritic, Ppo, Rollout, UpdateStats, normal};
 use crate::reference::ReferencePolicy;
-use crate::walk::{WalkCheck, Walked};
+use crate::walk::WalkCheck;
 use anybipe_rewards::monitor;
 use anybipe_rewards::reflection::{Reflection, Sample, sample_iterations};
 use anybipe_rng::Rng;
-use anybipe_sim::{LocomotionEnv, RewardFn};
+use anybipe_runfiles::{REFLECTION_FILE, WALKED_FILE, Walked};
+use anybipe_sim::LocomotionEnv;
+use anybipe_state::RewardFn;
 use anybipe_tensorboard::writer::EventWriter;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -20,8 +22,6 @@ use std::time::Instant;
 
 /// Episodes kept for the rolling means of the logs (rsl_rl keeps 100).
 const WINDOW: usize = 100;
-/// The run folder's reward reflection (ten samples of every term over the run), kept up to date.
-pub use anybipe_runfiles::REFLECTION_FILE;
 
 /// How to run.
 #[derive(Debug, Clone, Default)]
@@ -375,7 +375,7 @@ impl Trainer {
                 train_seconds: self.total_seconds,
                 summary: verdict.summary,
             };
-            let file = self.opts.out_dir.join(crate::walk::WALKED_FILE);
+            let file = self.opts.out_dir.join(WALKED_FILE);
             anybipe_runfiles::write_json(&file, &walked)?;
             summary.early_stop = Some(EarlyStop::Walks);
             summary.walked = Some(walked);

@@ -2,7 +2,6 @@
 //! twin. The trainer only decides when to ask and what to do with the answer; who answers (a
 //! child process running the twin, in the binary) is the caller's, so training links no
 //! evaluation code.
-pub use anybipe_runfiles::{WALKED_FILE, Walked};
 use std::path::{Path, PathBuf};
 
 /// Folder of a run that holds the checked policies and their evaluations.

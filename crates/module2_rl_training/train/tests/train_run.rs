@@ -103,7 +103,7 @@ fn a_resumed_run_ends_exactly_where_an_uninterrupted_one_does() {
     );
     assert_eq!(resumed.reflection(), whole.reflection());
     let file: anybipe_rewards::reflection::Reflection = serde_json::from_slice(
-        &std::fs::read(dir.join(anybipe_train::trainer::REFLECTION_FILE)).unwrap(),
+        &std::fs::read(dir.join(anybipe_runfiles::REFLECTION_FILE)).unwrap(),
     )
     .unwrap();
     assert_eq!(&file, whole.reflection());
@@ -357,7 +357,7 @@ fn a_walk_check_stops_the_run_at_the_first_policy_that_walks_and_keeps_that_poli
     assert!(walked.train_seconds > 0.0 && s.walk_check_s >= 0.0);
     // walked.json tells a repeated or resumed stage that this run is done.
     let file: anybipe_runfiles::Walked =
-        serde_json::from_slice(&std::fs::read(dir.join(anybipe_train::walk::WALKED_FILE)).unwrap())
+        serde_json::from_slice(&std::fs::read(dir.join(anybipe_runfiles::WALKED_FILE)).unwrap())
             .unwrap();
     assert_eq!(file, walked);
     // The checked policy is the run's policy, and its checkpoint was saved (save_interval is 2,

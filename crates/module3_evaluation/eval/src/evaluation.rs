@@ -10,7 +10,8 @@ use crate::tracker::Log;
 use crate::twin::{Twin, scenarios};
 use anybipe_policy::OnnxPolicy;
 use anybipe_rewards::reflection::Reflection;
-use anybipe_sim::{RewardFn, RobotConfig, RobotModel, TaskConfig, Terrain};
+use anybipe_sim::{RobotConfig, RobotModel, TaskConfig, Terrain};
+use anybipe_state::RewardFn;
 use std::path::{Path, PathBuf};
 
 use anybipe_runfiles::evaluation::{

@@ -8,7 +8,8 @@ use crate::estimator::{Kinematics, VelocityEstimator};
 use crate::mapping::{Mapping, Source};
 use crate::tracker::Log;
 use anybipe_sim::math::quat_to_euler;
-use anybipe_sim::{RewardFn, RobotModel, State, TaskConfig};
+use anybipe_sim::{RobotModel, TaskConfig};
+use anybipe_state::{RewardFn, State};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 

@@ -8,7 +8,8 @@ use crate::homomorphic::TermReads;
 use crate::twin::Twin;
 use anybipe_policy::OnnxPolicy;
 use anybipe_runfiles::evaluation::WorldResult;
-use anybipe_sim::{RewardFn, RobotConfig, TaskConfig};
+use anybipe_sim::{RobotConfig, TaskConfig};
+use anybipe_state::RewardFn;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

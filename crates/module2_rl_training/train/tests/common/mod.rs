@@ -42,7 +42,7 @@ pub fn small_env_on(extra_train: &str, threads: usize) -> LocomotionEnv {
     LocomotionEnv::new(t, r).unwrap()
 }
 
-pub fn reward() -> Arc<dyn anybipe_sim::RewardFn> {
+pub fn reward() -> Arc<dyn anybipe_state::RewardFn> {
     Arc::new(anybipe_rewards::reference::for_robot("pointfoot").unwrap())
 }
 
