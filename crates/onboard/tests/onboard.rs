@@ -1,5 +1,6 @@
 //! `anybipe init`'s inference on models written the way vendors write theirs: the written robot
 //! file loads, its starter task builds and steps, and every guess is the one the model implies.
+#[path = "../../dev/paths.rs"]
 mod common;
 use anybipe_onboard as onboard;
 use anybipe_onboard::{OnboardError, Options, TorqueSource};

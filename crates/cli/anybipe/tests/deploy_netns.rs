@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../..")
-}
+#[path = "../../../dev/paths.rs"]
+mod paths;
+use paths::repo;
 
 fn text(o: &Output) -> String {
     format!(

@@ -14,12 +14,9 @@ use std::time::{Duration, Instant};
 /// about 1 run in 7 (the count), so 7 runs would have caught the old behaviour.
 const RUNS: usize = 7;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../..")
-        .canonicalize()
-        .unwrap()
-}
+#[path = "../../../dev/paths.rs"]
+mod paths;
+use paths::repo;
 
 fn tmp(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);

@@ -1,15 +1,12 @@
 //! What the tests of the `anybipe` binary share: the binary run as a user runs it, from the
 //! repository's root, and the helpers more than one command's tests use.
 #![allow(dead_code)] // each test binary uses a part
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../..")
-        .canonicalize()
-        .unwrap()
-}
+#[path = "../../../../dev/paths.rs"]
+mod paths;
+pub use paths::repo;
 
 pub fn anybipe(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_anybipe"))

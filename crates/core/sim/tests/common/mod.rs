@@ -1,26 +1,14 @@
 //! Helpers shared by the integration tests: paths into the checkout and scratch task files.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)] // each test binary uses a part
 use std::path::{Path, PathBuf};
 
-/// The repository root.
-pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../..")
-        .canonicalize()
-        .expect("repo root")
-}
+#[path = "../../../../dev/paths.rs"]
+mod paths;
+pub use paths::{repo, scratch};
 
 /// A shipped task file.
 pub fn task(name: &str) -> PathBuf {
     repo().join("tasks").join(format!("{name}.toml"))
-}
-
-/// A fresh scratch folder under the target directory (real files, removed on the next run).
-pub fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
 }
 
 /// Writes a task file into `dir` that points at `robot`, with the TOML snippets in `extra` merged

@@ -6,12 +6,9 @@ use anybipe_train::{TrainConfig, TrainOptions, Trainer};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../..")
-        .canonicalize()
-        .unwrap()
-}
+#[path = "../../../../dev/paths.rs"]
+mod paths;
+pub use paths::repo;
 
 pub fn out_dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
