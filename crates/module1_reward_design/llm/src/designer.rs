@@ -269,8 +269,8 @@ pub const SMOOTHNESS_ANSWER: f32 = 0.05;
 /// The most CAPS an answer escalates to. A check that still fails with CAPS on gets twice the
 /// last round's weight, up to this: on humanoid12 (`docs/results/humanoids.md`) 0.05 left the
 /// loop's policies yellow on the action rate, and 0.1 and 0.2 turned the same training green with
-/// tracking and E_train unchanged (one seed). In the loop one round at 0.1, under a yellow
-/// teacher, lowered the best's share but left it yellow.
+/// tracking and E_train unchanged (one seed). In the loop a round at 0.1, under a yellow teacher,
+/// lowered the best's share but left it yellow; the next, at 0.2, turned both its policies green.
 pub const SMOOTHNESS_MAX: f32 = 0.2;
 /// How a carried answer's reason starts.
 const KEPT: &str = "kept from an earlier round";
