@@ -107,6 +107,12 @@ pub struct LoopConfig {
         deserialize_with = "reference_spec"
     )]
     pub reference: Option<ReferenceSpec>,
+    /// A reward of the user's (a reward source file, relative to the task file) the loop starts
+    /// from instead of the robot's reference reward: the first design round mutates it, and an
+    /// LLM is shown it as the coding reference. Needs `reference_first = false` (with R_ref
+    /// trained first, the first round starts from R_ref's code).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub template: Option<PathBuf>,
     /// Seed of the offline designer.
     pub seed: u64,
     /// Reality: a folder of real-robot logs, `<folder>/iter_<i>/<candidate>/*.mcap` (relative to
@@ -253,6 +259,7 @@ impl Preset {
                 reference_until_walks: true,
                 reference_threads: 0,
                 reference: None,
+                template: None,
                 seed: 1,
                 reality_logs: None,
                 deploy_hook: None,
@@ -334,6 +341,22 @@ impl LoopConfig {
             }
             cfg.reference = Some(spec);
         }
+        if let Some(file) = cfg.template.take() {
+            let file = base.join(file);
+            if cfg.reference_first {
+                return Err(err(format!(
+                    "`template` ({}) needs `reference_first = false`: with R_ref trained first, the first round starts from R_ref's code",
+                    file.display()
+                )));
+            }
+            if !file.is_file() {
+                return Err(err(format!(
+                    "`template`: reward file {} does not exist",
+                    file.display()
+                )));
+            }
+            cfg.template = Some(file);
+        }
         Ok(cfg)
     }
 
@@ -413,5 +436,25 @@ mod tests {
                 Err(w) => assert!(got.as_ref().unwrap_err().contains(w), "{got:?}"),
             }
         }
+        // A template of the user's: relative to the task file, it must exist, and it starts the
+        // loop only without R_ref first.
+        let dir = std::env::temp_dir().join(format!("anybipe-template-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("mine.rs"), "").unwrap();
+        let task = dir.join("task.toml");
+        let resolve = |keys: &str| {
+            let t: toml::Table = toml::from_str(keys).unwrap();
+            LoopConfig::resolve(Preset::Quick, &task, Some(&t)).map_err(|e| e.to_string())
+        };
+        let c = resolve("template = \"mine.rs\"\nreference_first = false").unwrap();
+        assert_eq!(c.template, Some(dir.join("mine.rs")));
+        let e = resolve("template = \"mine.rs\"").unwrap_err();
+        assert!(
+            e.contains("task.toml") && e.contains("needs `reference_first = false`"),
+            "{e}"
+        );
+        let e = resolve("template = \"gone.rs\"\nreference_first = false").unwrap_err();
+        assert!(e.contains("gone.rs does not exist"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -137,6 +137,7 @@ fn trained_feedback(
             None => None,
         },
         failures,
+        smoothness: None,
     })
 }
 
@@ -189,7 +190,27 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let env = LocomotionEnv::new(task.clone(), robot.clone())?;
     let task_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let templates = Templates::load(cfg.prompts.as_ref().map(|p| task_dir.join(p)).as_deref())?;
-    let reference = CodingReference::OwnRobot(reference_source(&robot)?.to_string());
+    // The user's own reward, when given, stands where the robot's reference reward would: the
+    // coding reference and the first round's template.
+    let template_source = match &args.template {
+        Some(file) => {
+            let src = std::fs::read_to_string(file)
+                .with_context(|| format!("--template: reading {}", file.display()))?;
+            // The checks every candidate passes, so that a bad template is named here rather
+            // than in K rejected candidates.
+            anybipe_candidates::validate::validate(&src, &anybipe_rewards::monitor::is_reserved)
+                .map_err(|e| {
+                    anyhow::anyhow!(
+                        "--template {}: not a reward in the candidate form:\n{}",
+                        file.display(),
+                        e.feedback()
+                    )
+                })?;
+            src
+        }
+        None => reference_source(&robot)?.to_string(),
+    };
+    let reference = CodingReference::OwnRobot(template_source.clone());
     let system = prompts::system_prompt(&templates, anybipe_candidates::GUIDE, &reference)?;
     let task_text = prompts::task_prompt(&templates, &task_context(&task, &env))?;
     let prompt_dir = args.out.join("prompts");
@@ -203,7 +224,13 @@ pub fn run(args: DesignArgs) -> Result<()> {
         Some(p) => Some(read_json(&p.join(ROUND_FILE))?),
         None => None,
     };
-    let feedback = match (
+    // The CAPS weight the evaluated round trained with: while it can rise, CAPS alone answers
+    // the action rate (the offline designer and the LLM's hint both read it).
+    let previous_caps = previous_round
+        .as_ref()
+        .and_then(|r| r.smoothness.as_ref())
+        .map(|a| a.coef);
+    let mut feedback = match (
         &args.previous,
         &previous_round,
         &args.trained,
@@ -226,6 +253,9 @@ pub fn run(args: DesignArgs) -> Result<()> {
         )?),
         _ => None,
     };
+    if let Some(f) = feedback.as_mut() {
+        f.smoothness = previous_caps;
+    }
     let last = match &feedback {
         Some(f) => {
             let text = prompts::feedback_prompt(&templates, f)?;
@@ -248,7 +278,10 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let steering = feedback
         .as_ref()
         .and_then(|f| f.evaluation.as_deref())
-        .map(anybipe_llm::designer::Steering::from_feedback);
+        .map(|text| anybipe_llm::designer::Steering {
+            smoothness: previous_caps,
+            ..anybipe_llm::designer::Steering::from_feedback(text)
+        });
     let smoothness = anybipe_llm::designer::smoothness_answer(
         steering.as_ref(),
         previous_round.as_ref().and_then(|r| r.smoothness.as_ref()),
@@ -292,7 +325,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
         // them in the feedback prompt; the first starts from the robot's reference reward.
         let (template, guidance) = match &feedback {
             Some(f) => (f.best_code.clone(), Some(f.reflection.clone())),
-            None => (reference_source(&robot)?.to_string(), None),
+            None => (template_source.clone(), None),
         };
         if let Some(st) = &steering {
             println!(

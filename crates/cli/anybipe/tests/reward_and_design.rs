@@ -144,6 +144,63 @@ fn design_without_an_llm_uses_the_offline_designer_and_says_so() {
 }
 
 #[test]
+fn design_starts_from_a_template_of_the_users_and_names_a_bad_one() {
+    let out = tmp("cli_design_template");
+    let dir = Path::new(&out);
+    std::fs::create_dir_all(dir).unwrap();
+    // A lab's own reward: two terms the point-foot reference does not have by these names.
+    let mine = dir.join("mine.rs");
+    std::fs::write(
+        &mine,
+        "use anybipe_state::State;\n/// Track.\npub fn go_forward(s: &State) -> f32 {\n    (-(s.commands[0] - s.base_lin_vel[0]).powi(2) / 0.25).exp()\n}\n/// Stay level.\npub fn stay_level(s: &State) -> f32 {\n    -(s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2))\n}\n",
+    )
+    .unwrap();
+    let round = dir.join("round");
+    let o = anybipe(&[
+        "design",
+        "--k",
+        "2",
+        "--out",
+        round.to_str().unwrap(),
+        "--template",
+        mine.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    for c in ["offline00", "offline01"] {
+        let src =
+            std::fs::read_to_string(round.join("candidates").join(c).join("source.rs")).unwrap();
+        assert!(
+            src.contains("fn go_forward_unscaled") && !src.contains("fn feet_air_time_unscaled"),
+            "{src}"
+        );
+    }
+    let system = std::fs::read_to_string(round.join("prompts/system.md")).unwrap();
+    assert!(system.contains("pub fn stay_level("), "{system}");
+    // A template that is not a reward is refused before any candidate, naming the file.
+    let bad = dir.join("bad.rs");
+    std::fs::write(
+        &bad,
+        "use anybipe_state::State;\npub fn f(s: &State) -> f32 { std::process::exit(1) }\n",
+    )
+    .unwrap();
+    let o = anybipe(&[
+        "design",
+        "--k",
+        "2",
+        "--out",
+        dir.join("round_bad").to_str().unwrap(),
+        "--template",
+        bad.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert!(
+        !o.status.success() && t.contains("--template") && t.contains("bad.rs"),
+        "{t}"
+    );
+    assert!(!dir.join("round_bad/candidates").exists(), "{t}");
+}
+
+#[test]
 fn a_second_design_round_compiles_the_feedback_of_the_trained_best() {
     let first = tmp("cli_design_iter1");
     let o = anybipe(&["design", "--k", "2", "--out", first.as_str()]);

@@ -152,6 +152,12 @@ pub struct DesignArgs {
     /// feedback prompt with the candidates that failed before training.
     #[arg(long, requires = "previous")]
     pub training_failures: Option<PathBuf>,
+    /// A reward of your own (a reward source file, *.rs) to start from instead of the robot's
+    /// reference reward: the first round's template for the offline designer, and the coding
+    /// reference an LLM is shown in every round. Not with --reference-run (R_ref's code is
+    /// then the best so far).
+    #[arg(long, conflicts_with = "reference_run")]
+    pub template: Option<PathBuf>,
     /// Seed of the offline designer.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -176,6 +182,7 @@ impl DesignArgs {
             reference_run: None,
             evaluation: None,
             training_failures: None,
+            template: None,
             seed: 1,
         }
     }
@@ -394,6 +401,7 @@ impl Stage {
                 l.some_path("reference-run", a.reference_run.as_ref());
                 l.some_path("evaluation", a.evaluation.as_ref());
                 l.some_path("training-failures", a.training_failures.as_ref());
+                l.some_path("template", a.template.as_ref());
                 l.value("seed", a.seed);
             }
             Stage::Eval(a) => {

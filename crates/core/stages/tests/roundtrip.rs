@@ -124,13 +124,14 @@ fn design() -> impl Strategy<Value = DesignArgs> {
             text(),
             proptest::option::of(path()),
             proptest::option::of(path()),
+            proptest::option::of(path()),
         ),
     )
         .prop_map(
             |(
                 (task, out, llm, base_url),
                 (k, temperature, max_tokens, timeout, repairs, seed),
-                (mode, a, b, best, evaluation, failures),
+                (mode, a, b, best, evaluation, failures, template),
             )| {
                 let mut d = DesignArgs {
                     task,
@@ -155,6 +156,10 @@ fn design() -> impl Strategy<Value = DesignArgs> {
                         d.training_failures = failures;
                     }
                     _ => d.reference_run = Some(a),
+                }
+                // A template of the user's starts a loop: not with R_ref's run.
+                if d.reference_run.is_none() {
+                    d.template = template;
                 }
                 d
             },

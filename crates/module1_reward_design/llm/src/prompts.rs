@@ -150,6 +150,9 @@ pub struct FeedbackContext {
     pub evaluation: Option<String>,
     /// Failed candidates with their code.
     pub failures: Vec<FailedCandidate>,
+    /// The CAPS weight the evaluated round's trainings had, when they had one (what SA's
+    /// action-rate hint says is answered by CAPS).
+    pub smoothness: Option<f32>,
 }
 
 /// The system stage.
@@ -235,7 +238,7 @@ pub fn feedback_prompt(t: &Templates, f: &FeedbackContext) -> Result<String, Llm
             "safety",
             f.evaluation
                 .as_deref()
-                .map(crate::designer::safety_hints)
+                .map(|e| crate::designer::safety_hints(e, f.smoothness))
                 .unwrap_or_default(),
         ),
         ("failures", failures),

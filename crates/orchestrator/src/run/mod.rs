@@ -327,6 +327,7 @@ impl<'a> Runner<'a> {
             a.temperature = Some(self.cfg.temperature);
             a.seed = self.cfg.seed + i as u64;
             a.llm = self.llm.clone();
+            a.template = self.cfg.template.clone();
             if let Some((pd, best, train, eval)) = &st.previous {
                 a.previous = Some(pd.clone());
                 a.trained = Some(train.clone());
