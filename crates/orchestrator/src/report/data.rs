@@ -104,6 +104,8 @@ pub struct ReportData {
     /// `config.toml` as written by `anybipe run` (shown verbatim).
     pub config: String,
     pub supervisor: String,
+    /// The reward of the user's the loop started from (`[loop] template`), when it had one.
+    pub template: Option<PathBuf>,
     pub finished: bool,
     pub iterations: Vec<IterationRow>,
     /// E_train of the human-engineered reward's training, when the run trained it.
@@ -261,7 +263,13 @@ impl ReportData {
                 s
             }
             (None, Some(_)) => "trained first in this run".into(),
-            (None, None) => "not trained in this run (set reference_first = true in [loop])".into(),
+            (None, None) => match &self.template {
+                Some(t) => format!(
+                    "not trained in this run: the loop started from {} (`[loop] template`)",
+                    t.display()
+                ),
+                None => "not trained in this run (set reference_first = true in [loop])".into(),
+            },
         }
     }
 
@@ -399,6 +407,7 @@ impl ReportData {
             dir: dir.to_path_buf(),
             config,
             supervisor: supervisor.clone(),
+            template: cfg.as_ref().and_then(|c| c.loop_cfg.template.clone()),
             finished: manifest.finished,
             iterations,
             reference_e_train,
@@ -466,4 +475,52 @@ fn stage_rows(costs: &Costs) -> Vec<StageRow> {
         }
     }
     rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{LoopConfig, Preset};
+
+    /// A run folder with an empty manifest and the config `anybipe run` writes.
+    fn run_folder(name: &str, loop_cfg: LoopConfig) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("anybipe-report-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join(MANIFEST_FILE),
+            serde_json::to_vec(&Manifest::default()).unwrap(),
+        )
+        .unwrap();
+        let cfg = RunConfig {
+            task: "/tasks/t.toml".into(),
+            llm: None,
+            loop_cfg,
+        };
+        std::fs::write(dir.join(CONFIG_FILE), toml::to_string(&cfg).unwrap()).unwrap();
+        dir
+    }
+
+    #[test]
+    fn without_r_ref_the_report_names_the_template_the_loop_started_from() {
+        let mut cfg = Preset::Quick.config();
+        cfg.reference_first = false;
+        let plain = run_folder("plain", cfg.clone());
+        let d = ReportData::load(&plain).unwrap();
+        assert!(
+            d.reference_summary().contains("set reference_first = true"),
+            "{}",
+            d.reference_summary()
+        );
+        cfg.template = Some("/labs/mine.rs".into());
+        let mine = run_folder("template", cfg);
+        let d = ReportData::load(&mine).unwrap();
+        assert_eq!(
+            d.reference_summary(),
+            "not trained in this run: the loop started from /labs/mine.rs (`[loop] template`)"
+        );
+        for dir in [plain, mine] {
+            std::fs::remove_dir_all(dir).unwrap();
+        }
+    }
 }
