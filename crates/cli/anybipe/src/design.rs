@@ -137,7 +137,6 @@ fn trained_feedback(
             None => None,
         },
         failures,
-        smoothness: None,
     })
 }
 
@@ -224,13 +223,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
         Some(p) => Some(read_json(&p.join(ROUND_FILE))?),
         None => None,
     };
-    // The CAPS weight the evaluated round trained with: while it can rise, CAPS alone answers
-    // the action rate (the offline designer and the LLM's hint both read it).
-    let previous_caps = previous_round
-        .as_ref()
-        .and_then(|r| r.smoothness.as_ref())
-        .map(|a| a.coef);
-    let mut feedback = match (
+    let feedback = match (
         &args.previous,
         &previous_round,
         &args.trained,
@@ -253,9 +246,6 @@ pub fn run(args: DesignArgs) -> Result<()> {
         )?),
         _ => None,
     };
-    if let Some(f) = feedback.as_mut() {
-        f.smoothness = previous_caps;
-    }
     let last = match &feedback {
         Some(f) => {
             let text = prompts::feedback_prompt(&templates, f)?;
@@ -278,10 +268,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     let steering = feedback
         .as_ref()
         .and_then(|f| f.evaluation.as_deref())
-        .map(|text| anybipe_llm::designer::Steering {
-            smoothness: previous_caps,
-            ..anybipe_llm::designer::Steering::from_feedback(text)
-        });
+        .map(anybipe_llm::designer::Steering::from_feedback);
     let smoothness = anybipe_llm::designer::smoothness_answer(
         steering.as_ref(),
         previous_round.as_ref().and_then(|r| r.smoothness.as_ref()),

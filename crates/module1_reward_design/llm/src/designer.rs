@@ -252,7 +252,11 @@ const SA_STEERING: &[(&str, &[&str], &str)] = &[
         "feet_contact_forces",
     ),
 ];
-/// Factor a term that answers a failed check is scaled by (instead of a random step).
+/// Factor a term that answers a failed check is scaled by (instead of a random step). It
+/// compounds while the check keeps failing, with CAPS on too: humanoid12's `action_rate` reached
+/// 81 times its weight in four rounds, and at CAPS 0.2 the 81 times did as well as 3 times or
+/// better, on smoothness and tracking, two seeds (docs/results/humanoids.md, "Does the
+/// compounded action_rate cost anything").
 const SA_FACTOR: f64 = 3.0;
 /// Terms that reward forward tracking, scaled up when the twin's tracking falls short.
 const TRACKING_TERMS: &[&str] = &["tracking_lin_vel"];
@@ -319,14 +323,8 @@ pub fn smoothness_answer(
 
 /// What the feedback prompt says of SA's failed checks, in words: per check, SA's own line (what
 /// failed, by how much) and the terms that answer it, the answers the offline designer makes.
-/// Empty when no check failed. `smoothness`: the CAPS weight the evaluated round trained with;
-/// while it can still rise, the action rate is answered by CAPS alone, as the offline designer
-/// does ([`Steering::caps_answers_action_rate`]).
-pub fn safety_hints(evaluation: &str, smoothness: Option<f32>) -> String {
-    let caps = Steering {
-        smoothness,
-        ..Steering::default()
-    };
+/// Empty when no check failed.
+pub fn safety_hints(evaluation: &str) -> String {
     let mut seen: Vec<&str> = Vec::new();
     let mut out = String::new();
     for (name, level, detail) in failed_check_lines(evaluation) {
@@ -335,17 +333,6 @@ pub fn safety_hints(evaluation: &str, smoothness: Option<f32>) -> String {
         }
         seen.push(name);
         let answer = match SA_STEERING.iter().find(|(c, ..)| *c == name) {
-            Some((_, terms, _)) if name == "action_rate" && caps.caps_answers_action_rate() => {
-                format!(
-                    "The trainings had CAPS smoothness {} in the loss and it rises now: keep the weight of {}",
-                    smoothness.unwrap_or_default(),
-                    terms
-                        .iter()
-                        .map(|t| format!("`{t}`"))
-                        .collect::<Vec<_>>()
-                        .join(" or ")
-                )
-            }
             Some((_, terms, add)) => format!(
                 "Answer it with {} (scale it up, or add `{add}` if the reward has none)",
                 terms
@@ -356,7 +343,7 @@ pub fn safety_hints(evaluation: &str, smoothness: Option<f32>) -> String {
             ),
             None => "No term is known to answer it: change what makes it fail".into(),
         };
-        let smooth = if name == "action_rate" && !caps.caps_answers_action_rate() {
+        let smooth = if name == "action_rate" {
             "; the trainings also get CAPS smoothness in the loss"
         } else {
             ""
@@ -392,20 +379,9 @@ pub struct Steering {
     pub failed_checks: Vec<String>,
     /// The lowest tracked / commanded forward velocity over the worlds, when measured.
     pub forward_tracking: Option<f64>,
-    /// The CAPS weight the evaluated round's trainings had (its [`smoothness_answer`]), when
-    /// they had one: while CAPS can still rise it answers the action rate alone.
-    pub smoothness: Option<f32>,
 }
 
 impl Steering {
-    /// Whether a failed action-rate check is answered by CAPS alone: the evaluated round already
-    /// trained with CAPS below [`SMOOTHNESS_MAX`], so [`smoothness_answer`] doubles it. Scaling
-    /// `action_rate` x3 as well compounded to 81 times the shipped weight in four rounds of the
-    /// humanoid12 loop, and cost it tracking (docs/results/humanoids.md, "The fourth round").
-    pub fn caps_answers_action_rate(&self) -> bool {
-        self.smoothness.is_some_and(|c| c < SMOOTHNESS_MAX)
-    }
-
     /// Reads the feedback text: SA's failed checks ([`failed_check_lines`]) and the mapped figure
     /// `tracked forward velocity <v> (<target>) m/s`.
     pub fn from_feedback(text: &str) -> Self {
@@ -662,19 +638,6 @@ impl Designer {
             let Some((_, answers, add)) = SA_STEERING.iter().find(|(c, ..)| c == check) else {
                 continue;
             };
-            if check == "action_rate" && st.caps_answers_action_rate() {
-                // The term keeps its weight (it is not mutated either): CAPS rises instead.
-                for (name, ..) in form.terms.iter() {
-                    if answers.contains(&name.as_str()) && !touched.contains(name) {
-                        touched.push(name.clone());
-                        notes.push(format!(
-                            "SA's action_rate check failed with CAPS {} on: CAPS answers it, {name} keeps its weight",
-                            st.smoothness.unwrap_or_default()
-                        ));
-                    }
-                }
-                continue;
-            }
             let mut found = false;
             for (name, scale, _) in form.terms.iter_mut() {
                 if answers.contains(&name.as_str()) && !touched.contains(name) {

@@ -150,9 +150,6 @@ pub struct FeedbackContext {
     pub evaluation: Option<String>,
     /// Failed candidates with their code.
     pub failures: Vec<FailedCandidate>,
-    /// The CAPS weight the evaluated round's trainings had, when they had one (what SA's
-    /// action-rate hint says is answered by CAPS).
-    pub smoothness: Option<f32>,
 }
 
 /// The system stage.
@@ -238,7 +235,7 @@ pub fn feedback_prompt(t: &Templates, f: &FeedbackContext) -> Result<String, Llm
             "safety",
             f.evaluation
                 .as_deref()
-                .map(|e| crate::designer::safety_hints(e, f.smoothness))
+                .map(crate::designer::safety_hints)
                 .unwrap_or_default(),
         ),
         ("failures", failures),

@@ -137,7 +137,7 @@ fn designer_candidates_compile() {
     let bare = "use anybipe_state::State;\n/// Track.\npub fn tracking_lin_vel(s: &State) -> f32 {\n    (-(s.commands[0] - s.base_lin_vel[0]).powi(2) / 0.25).exp()\n}\n/// Turn.\npub fn tracking_ang_vel(s: &State) -> f32 {\n    0.5 * (-(s.commands[2] - s.base_ang_vel[2]).powi(2) / 0.25).exp()\n}\n";
     let st = anybipe_llm::designer::Steering {
         failed_checks: SA_CHECKS.map(String::from).to_vec(),
-        ..Default::default()
+        forward_tracking: None,
     };
     let all = Designer::new(3, &[])
         .propose(bare, None, Some(&st), 1)
@@ -247,51 +247,6 @@ fn the_evaluation_steers_every_candidate_toward_what_sa_and_the_twin_asked_for()
         .propose(template, None, None, 6)
         .unwrap();
     assert!(free.iter().all(|s| !s.contains("SA's")));
-}
-
-#[test]
-fn once_caps_answers_the_action_rate_the_penalty_is_not_scaled_again_until_caps_is_at_its_cap() {
-    use anybipe_llm::designer::{SMOOTHNESS_ANSWER, SMOOTHNESS_MAX, Steering};
-    let pointfoot = source_for_robot("pointfoot").unwrap();
-    let template = &Designer::new(7, &references())
-        .propose(pointfoot, None, None, 1)
-        .unwrap()[0];
-    let failed = Steering::from_feedback(EVALUATION);
-    // (CAPS the evaluated round trained with, the action-rate factor every candidate gets.)
-    for (caps, factor) in [
-        // The first failure: the penalty x3 (and CAPS is switched on).
-        (None, 3.0),
-        // CAPS was on and can still double: it answers alone; the term keeps its weight.
-        (Some(SMOOTHNESS_ANSWER), 1.0),
-        (Some(2.0 * SMOOTHNESS_ANSWER), 1.0),
-        // At its cap CAPS cannot rise: the penalty is the designer's lever again.
-        (Some(SMOOTHNESS_MAX), 3.0),
-    ] {
-        let st = Steering {
-            smoothness: caps,
-            ..failed.clone()
-        };
-        let out = Designer::new(11, &references())
-            .propose(template, None, Some(&st), 6)
-            .unwrap();
-        for src in &out {
-            let ratio = scale(src, "action_rate") / scale(template, "action_rate");
-            assert!(
-                (ratio - factor).abs() < 1e-3,
-                "CAPS {caps:?}: x{ratio}\n{src}"
-            );
-            // The other answers are the same either way.
-            let dof = scale(src, "dof_pos_limits") / scale(template, "dof_pos_limits");
-            assert!((dof - 3.0).abs() < 1e-3, "{src}");
-            if factor == 1.0 {
-                assert!(
-                    src.contains("SA's action_rate check failed with CAPS")
-                        && src.contains("CAPS answers it, action_rate keeps its weight"),
-                    "{src}"
-                );
-            }
-        }
-    }
 }
 
 #[test]

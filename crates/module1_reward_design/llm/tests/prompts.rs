@@ -38,7 +38,6 @@ fn feedback_context() -> FeedbackContext {
             feedback: "error[E0609] at line 2, column 5: no field `base_vel` on type `&State`\n  help: a field with a similar name exists: `base_lin_vel` (line 2)".into(),
             code: "use anybipe_state::State;\npub fn a(s: &State) -> f32 { s.base_vel[0] }".into(),
         }],
-        smoothness: None,
     }
 }
 
@@ -84,25 +83,6 @@ fn the_feedback_prompt_says_which_sa_check_failed_by_how_much_and_the_terms_that
     assert!(lines[0].contains("`dof_pos_limits`"), "{}", lines[0]);
     assert!(lines[1].contains("14.2 rad/s in 61 %") && lines[1].contains("`action_rate`"));
     assert!(lines[1].contains("CAPS smoothness"), "{}", lines[1]);
-    assert!(lines[1].contains("scale it up"), "{}", lines[1]);
-    // The evaluated round already trained with CAPS below its cap: CAPS rises, and the LLM is
-    // told to keep the reward's action-rate weight, as the offline designer does.
-    f.smoothness = Some(0.05);
-    let text = prompts::feedback_prompt(&Templates::builtin(), &f).unwrap();
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("- `action_rate`"))
-        .unwrap_or_else(|| panic!("{text}"));
-    assert!(
-        line.contains("CAPS smoothness 0.05") && line.contains("keep the weight of `action_rate`"),
-        "{line}"
-    );
-    assert!(!line.contains("scale it up"), "{line}");
-    // At the cap CAPS cannot rise: the reward's term is asked again.
-    f.smoothness = Some(anybipe_llm::designer::SMOOTHNESS_MAX);
-    let text = prompts::feedback_prompt(&Templates::builtin(), &f).unwrap();
-    assert!(text.contains("Answer it with `action_rate`"), "{text}");
-    f.smoothness = None;
     // Without an evaluation, or with every check passed, there is no such section.
     f.evaluation = Some("- twin:flat: GREEN (all checks passed)\n".into());
     let text = prompts::feedback_prompt(&Templates::builtin(), &f).unwrap();
