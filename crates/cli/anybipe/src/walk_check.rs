@@ -56,19 +56,69 @@ fn check(task: &Path, out: &Path, iteration: usize, onnx: &Path) -> WalkVerdict 
         Err(e) => return failed(format!("starting the evaluation: {e}")),
     }
     let file = dir.join(EVALUATION_FILE);
-    let eval: Evaluation = match anybipe_runfiles::read_json(&file) {
-        Ok(e) => e,
-        Err(e) => return failed(e.to_string()),
-    };
-    match eval.gait() {
-        Some(gait) => WalkVerdict {
+    match anybipe_runfiles::read_json::<Evaluation>(&file) {
+        Ok(eval) => verdict(&eval, &file),
+        Err(e) => failed(e.to_string()),
+    }
+}
+
+/// What an evaluation says of walking. A policy that falls before the twin measures forward
+/// tracking has no gait, and does not walk: that is a verdict, not a failed check.
+fn verdict(eval: &Evaluation, file: &Path) -> WalkVerdict {
+    let light = eval.light().name().to_uppercase();
+    if let Some(gait) = eval.gait() {
+        return WalkVerdict {
             walks: gait.walks(),
+            summary: format!("{}; SA {light}", gait.describe()),
+        };
+    }
+    let shortest = eval.twin.iter().map(|w| &w.estimate).min_by(|a, b| {
+        a.survival_s
+            .partial_cmp(&b.survival_s)
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    match shortest {
+        Some(e) if e.fell => WalkVerdict {
+            walks: false,
             summary: format!(
-                "{}; SA {}",
-                gait.describe(),
-                eval.light().name().to_uppercase()
+                "does not walk: falls at {:.2} of {:.0} s in the twin, before its forward tracking is measured; SA {light}",
+                e.survival_s, e.planned_s
             ),
         },
-        None => failed(format!("{} has no twin run", file.display())),
+        _ => WalkVerdict {
+            walks: false,
+            summary: format!(
+                "check failed ({} has no twin run that measured forward tracking); training goes on",
+                file.display()
+            ),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_policy_that_falls_before_tracking_is_measured_does_not_walk_and_the_check_says_so() {
+        // A real walk check's evaluation (point-foot, iteration 250, no CAPS, seed 3): the
+        // robot fell at 0.98 s.
+        let mut eval: Evaluation =
+            serde_json::from_str(include_str!("fixtures/fell_before_tracking.json")).unwrap();
+        assert!(eval.gait().is_none());
+        let v = verdict(&eval, Path::new("e.json"));
+        assert!(!v.walks);
+        assert_eq!(
+            v.summary,
+            "does not walk: falls at 0.98 of 40 s in the twin, before its forward tracking is measured; SA RED"
+        );
+        // No twin world at all (reality logs alone) is still a failed check.
+        eval.twin.clear();
+        let v = verdict(&eval, Path::new("e.json"));
+        assert!(
+            !v.walks
+                && v.summary
+                    .starts_with("check failed (e.json has no twin run")
+        );
     }
 }
