@@ -273,6 +273,18 @@ impl ReportData {
         }
     }
 
+    /// What the first design round read: R_ref's evaluation when the run trained it, else none
+    /// (it starts from the template of the user's, or the robot's reference reward).
+    pub fn first_round_reads(&self) -> String {
+        if self.reference.is_some() || self.reference_e_train.is_some() {
+            return "R_ref's".into();
+        }
+        match self.template.as_ref().and_then(|t| t.file_name()) {
+            Some(name) => format!("none (no R_ref; it mutates {})", name.to_string_lossy()),
+            None => "none (no R_ref in this run)".into(),
+        }
+    }
+
     /// Reads a run folder (`manifest.json` must exist; everything else is optional).
     pub fn load(dir: &Path) -> Result<Self, ReportError> {
         let mpath = dir.join(MANIFEST_FILE);
@@ -507,6 +519,7 @@ mod tests {
         cfg.reference_first = false;
         let plain = run_folder("plain", cfg.clone());
         let d = ReportData::load(&plain).unwrap();
+        assert_eq!(d.first_round_reads(), "none (no R_ref in this run)");
         assert!(
             d.reference_summary().contains("set reference_first = true"),
             "{}",
@@ -519,6 +532,8 @@ mod tests {
             d.reference_summary(),
             "not trained in this run: the loop started from /labs/mine.rs (`[loop] template`)"
         );
+        // The steering table's first row says what the first round read.
+        assert_eq!(d.first_round_reads(), "none (no R_ref; it mutates mine.rs)");
         for dir in [plain, mine] {
             std::fs::remove_dir_all(dir).unwrap();
         }

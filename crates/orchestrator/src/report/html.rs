@@ -189,7 +189,7 @@ pub fn render_html(d: &ReportData) -> String {
         escape(&d.reference_summary())
     ));
 
-    h.push_str(&steering_table(&d.iterations));
+    h.push_str(&steering_table(&d.iterations, &d.first_round_reads()));
 
     // SA lights per candidate.
     h.push_str("<h2>Candidates and SA lights</h2><table id=\"candidates\"><tr><th>iteration</th><th>candidate</th><th>category</th><th>trained to</th><th>training ended</th><th>E_train</th><th>score</th><th>SA</th><th>reality</th></tr>");
@@ -311,13 +311,13 @@ pub fn render_html(d: &ReportData) -> String {
 
 /// Per iteration: what the evaluation its design read asked for (SA's failed checks, the twin's
 /// tracking) and what the round changed in answer: reward terms and the trainings' smoothness.
-fn steering_table(iterations: &[IterationRow]) -> String {
+fn steering_table(iterations: &[IterationRow], first_reads: &str) -> String {
     let mut h = String::from(
         "<h2>What SA asked and how the loop answered</h2><table id=\"steering\"><tr><th>iteration</th><th>evaluation it read</th><th>failed SA checks</th><th>forward tracking</th><th>what the round changed</th></tr>",
     );
     for it in iterations {
         let read = if it.index == 0 {
-            "R_ref's".to_string()
+            first_reads.to_string()
         } else {
             format!("iteration {}'s best", it.index - 1)
         };
@@ -406,7 +406,7 @@ mod tests {
                 answers: Vec::new(),
             }),
         );
-        let html = steering_table(&[first, second, iteration(2, None)]);
+        let html = steering_table(&[first, second, iteration(2, None)], "R_ref's");
         assert_eq!(html.matches("<tr>").count(), 4, "{html}");
         let row = |i: usize| html.split("<tr>").nth(i + 2).unwrap();
         assert!(row(0).contains("R_ref's") && row(0).contains("torque_limits, action_rate"));
