@@ -341,12 +341,18 @@ fn a_second_robot_that_appears_mid_run_stops_the_first_in_damping_at_once(
         }
         other => panic!("expected a stop on two state writers, got {other:?}"),
     }
-    // Stopped before the planned 20 s, and the robot was left in damping. How soon depends on
-    // when DDS discovery reports the second writer: 10.8 s after its start once, on a CI run with
-    // the 14 scenarios' stand-ins sharing 2 cores; the fault's cause above says what stopped it.
+    // Stopped soon after the second robot appeared, and the robot was left in damping. The
+    // second stand-in is spawned about 5 s in, and its writer is matched within 30 ms; the
+    // link keeps every state between two polls, so its samples are seen at once (with one kept,
+    // a second writer whose samples always came just before the first's went unseen for the
+    // whole run: 2 of 7 quiet runs). The bound leaves 7 s for a stand-in starting on loaded cores.
     let stop = rep.transitions.last().unwrap();
     assert_eq!(stop.to, Mode::Stopped);
-    assert!(stop.t < 19.0, "{:?}", rep.transitions);
+    eprintln!(
+        "{which:?}: stopped on the second writer {:.2} s into the run",
+        stop.t
+    );
+    assert!(stop.t < 12.0, "{:?}", rep.transitions);
     let seen = first.stop();
     assert!(
         seen["last_kp"].as_array().unwrap().iter().all(|k| k == 0.0),

@@ -100,6 +100,9 @@ pub struct Link {
     writers: BTreeSet<[u8; 16]>,
 }
 
+/// States the reader keeps between two polls: every writer's, at 500 Hz for more than 50 ms.
+const STATES_KEPT: i32 = 64;
+
 /// A writer's GUID as DDS tools print it: the 12-byte prefix and the 4-byte entity id, in hex.
 pub fn guid_hex(g: &[u8; 16]) -> String {
     use anybipe_runfiles::digest::hex;
@@ -140,10 +143,19 @@ impl Link {
         };
         let state = topic("rt/lowstate", state_type)?;
         let cmd = topic("rt/lowcmd", cmd_type)?;
+        // The reader keeps every state between two polls (500 Hz states, 50 Hz polls: 10 per
+        // writer), not only the newest: with one kept, a second robot whose samples always came
+        // just before the first's was never seen (both on fixed 500 Hz clocks; 2 of 7 quiet
+        // runs of the mid-run test went the full 20 s unseen). `newest` still returns the last.
+        let reader_qos = QosPolicyBuilder::new()
+            .reliability(policy::Reliability::BestEffort)
+            .history(policy::History::KeepLast { depth: STATES_KEPT })
+            .durability(policy::Durability::Volatile)
+            .build();
         let reader = participant
             .create_subscriber(&qos)
             .map_err(|e| err(format!("subscriber: {e:?}")))?
-            .create_datareader_no_key::<Payload, Raw>(&state, None)
+            .create_datareader_no_key::<Payload, Raw>(&state, Some(reader_qos))
             .map_err(|e| err(format!("reader of rt/lowstate: {e:?}")))?;
         let writer = participant
             .create_publisher(&qos)
