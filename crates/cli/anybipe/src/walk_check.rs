@@ -72,12 +72,7 @@ fn verdict(eval: &Evaluation, file: &Path) -> WalkVerdict {
             summary: format!("{}; SA {light}", gait.describe()),
         };
     }
-    let shortest = eval.twin.iter().map(|w| &w.estimate).min_by(|a, b| {
-        a.survival_s
-            .partial_cmp(&b.survival_s)
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    match shortest {
+    match eval.shortest_twin_run() {
         Some(e) if e.fell => WalkVerdict {
             walks: false,
             summary: format!(

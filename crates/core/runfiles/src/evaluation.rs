@@ -273,18 +273,22 @@ impl Evaluation {
             return None;
         }
         let n = forward.len() as f64;
-        let shortest = self.twin.iter().min_by(|a, b| {
-            a.estimate
-                .survival_s
-                .partial_cmp(&b.estimate.survival_s)
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })?;
+        let shortest = self.shortest_twin_run()?;
         Some(Gait {
             forward: forward.iter().map(|f| f.0).sum::<f64>() / n,
             commanded: forward.iter().map(|f| f.1).sum::<f64>() / n,
-            survived_s: shortest.estimate.survival_s,
-            planned_s: shortest.estimate.planned_s,
+            survived_s: shortest.survival_s,
+            planned_s: shortest.planned_s,
             fell: self.twin.iter().any(|w| w.estimate.fell),
+        })
+    }
+
+    /// The twin world the policy lasted least in (`None` without a twin run).
+    pub fn shortest_twin_run(&self) -> Option<&WorldEstimate> {
+        self.twin.iter().map(|w| &w.estimate).min_by(|a, b| {
+            a.survival_s
+                .partial_cmp(&b.survival_s)
+                .unwrap_or(std::cmp::Ordering::Equal)
         })
     }
 

@@ -100,7 +100,8 @@ pub struct Link {
     writers: BTreeSet<[u8; 16]>,
 }
 
-/// States the reader keeps between two polls: every writer's, at 500 Hz for more than 50 ms.
+/// States the reader keeps between two polls: every writer's, at 500 Hz for more than 50 ms
+/// (a 50 Hz poll sees 10 per writer).
 const STATES_KEPT: i32 = 64;
 
 /// A writer's GUID as DDS tools print it: the 12-byte prefix and the 4-byte entity id, in hex.
@@ -131,11 +132,14 @@ impl Link {
             .with_only_networks([addr])
             .build()
             .map_err(|e| err(format!("DDS participant on domain {domain}: {e:?}")))?;
-        let qos = QosPolicyBuilder::new()
-            .reliability(policy::Reliability::BestEffort)
-            .history(policy::History::KeepLast { depth: 1 })
-            .durability(policy::Durability::Volatile)
-            .build();
+        let keep_last = |depth| {
+            QosPolicyBuilder::new()
+                .reliability(policy::Reliability::BestEffort)
+                .history(policy::History::KeepLast { depth })
+                .durability(policy::Durability::Volatile)
+                .build()
+        };
+        let qos = keep_last(1);
         let topic = |name: &str, ty: &str| {
             participant
                 .create_topic(name.to_string(), ty.to_string(), &qos, TopicKind::NoKey)
@@ -143,15 +147,11 @@ impl Link {
         };
         let state = topic("rt/lowstate", state_type)?;
         let cmd = topic("rt/lowcmd", cmd_type)?;
-        // The reader keeps every state between two polls (500 Hz states, 50 Hz polls: 10 per
-        // writer), not only the newest: with one kept, a second robot whose samples always came
-        // just before the first's was never seen (both on fixed 500 Hz clocks; 2 of 7 quiet
-        // runs of the mid-run test went the full 20 s unseen). `newest` still returns the last.
-        let reader_qos = QosPolicyBuilder::new()
-            .reliability(policy::Reliability::BestEffort)
-            .history(policy::History::KeepLast { depth: STATES_KEPT })
-            .durability(policy::Durability::Volatile)
-            .build();
+        // The reader keeps every state between two polls, not only the newest: with one kept, a
+        // second robot whose samples always came just before the first's was never seen (both
+        // on fixed 500 Hz clocks; 2 of 7 quiet runs of the mid-run test went the full 20 s
+        // unseen). `newest` still returns the last.
+        let reader_qos = keep_last(STATES_KEPT);
         let reader = participant
             .create_subscriber(&qos)
             .map_err(|e| err(format!("subscriber: {e:?}")))?
